@@ -61,6 +61,9 @@ DEFAULT_BUDGET_LIMIT = 1.0
 SERIAL_BIN_UART = "uart1"
 #: emulated seconds per run step (our choice; see Determinism above)
 RUN_STEP_S = 0.5
+#: the budget meter folds the CPU's record in every this many run steps (and at the end): a few
+#: thousand entries at a time, so the fold's per-call cost does not add up over hours
+METER_UPDATE_STEPS = 64
 #: wall seconds before the progress line appears ("runs longer than a few seconds")
 PROGRESS_AFTER_S = 2.0
 #: fixed number formats, so the same run gives the same bytes
@@ -235,8 +238,9 @@ class BoardRun:
     result: object                # peripherals.board.RunResult
     report: dict                  # budget.json
     frames: list                  # firmware.frames.DecodedStream
-    ticks: list                   # emulator.budget.Tick per complete tick
+    ticks: list                   # emulator.budget.TickTable: every complete tick
     wall_s: float = 0.0           # host seconds (not written to any output file)
+    _truth: object = None         # truth at the frames' measurement times (frame_truth)
 
 
 class Progress:
@@ -278,7 +282,7 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
     from .budget import BudgetMeter
     t_wall = time.monotonic()
     try:
-        board = Board(spec, trace=trace, timing=timing, core=core)
+        board = Board(spec, trace=trace, timing=timing, core=core, log_conversions=False)
         run_trace = _with_truth(board.trace, trace)
         if seconds is None:
             seconds = board.trace.duration if board.trace is not None else 0.0
@@ -299,7 +303,7 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
                         "skipped_bytes": frames.skipped_bytes,
                         "missing_by_counter": frames.missing_frames,
                         "per_second": round(len(frames) / seconds, 6) if seconds else 0.0}
-    return BoardRun(spec, image, run_trace, result, report, frames, list(meter.ticks),
+    return BoardRun(spec, image, run_trace, result, report, frames, meter.ticks,
                     time.monotonic() - t_wall)
 
 
@@ -315,7 +319,8 @@ def _with_truth(board_trace, trace):
         truth = read_trace(trace, columns=ATTITUDE_COLUMNS, voltages=False)
     except TraceError as e:
         raise BoardRunError(str(e)) from None
-    if not np.array_equal(truth.t, board_trace.t):
+    same = truth.digest is not None and truth.digest == board_trace.digest
+    if not same and not np.array_equal(truth.t, board_trace.t):
         raise BoardRunError(f"{board_trace.path}: the trace changed while it was read")
     return dataclasses.replace(board_trace, columns={**board_trace.columns, **truth.columns})
 
@@ -330,7 +335,7 @@ def _run_in_steps(board, seconds: float, progress, meter=None):
         k += 1
         done = min(seconds, k * RUN_STEP_S)
         halt = board.run(done, collect=False)
-        if meter is not None:
+        if meter is not None and k % METER_UPDATE_STEPS == 0:
             meter.update(profile=False)     # the CPU's record of ticks stays short
         if progress:
             progress(done)
@@ -366,10 +371,14 @@ def _fmt(v: float) -> str:
 
 def truth_at(trace, times):
     """true_roll/pitch/yaw at emulated times (linear interpolation, the board's time origin), or
-    None when the trace has no attitude truth.  Yaw is unwrapped before interpolating."""
+    None when the trace has no attitude truth.  Yaw is interpolated along the shorter way round
+    between its two samples (so a wrap at 180 deg is no jump), then wrapped to [-180, 180); an
+    empty (occluded) sample makes the times next to it empty too.  Then the memory of the truth
+    columns goes back (traces.cache.release_rows: they may be hours long)."""
     import numpy as np
 
     from peripherals.board import TRACE_TIME_ORIGIN
+    from traces.cache import release_rows
     from traces.format import ATTITUDE_COLUMNS
     if trace is None or not all(trace.has(c) for c in ATTITUDE_COLUMNS):
         return None
@@ -379,19 +388,33 @@ def truth_at(trace, times):
     t = np.clip(t, trace.t[0], trace.t[-1])
     out = {}
     for c in ATTITUDE_COLUMNS:
-        col = np.asarray(trace.columns[c], dtype=np.float64)
+        col = trace.columns[c]
         if c == "true_yaw":
-            # unwrap the known samples only: one empty (occluded) sample would make np.unwrap's
-            # running correction NaN for the rest of the trace
-            known = np.isfinite(col)
-            col = col.copy()
-            col[known] = np.degrees(np.unwrap(np.radians(col[known])))
-            v = np.interp(t, trace.t, col)
+            n = len(trace.t)
+            i = np.clip(np.searchsorted(trace.t, t, side="right") - 1, 0, max(n - 2, 0))
+            j = np.minimum(i + 1, n - 1)
+            x0, x1 = trace.t[i], trace.t[j]
+            y0, y1 = np.asarray(col[i], dtype=np.float64), np.asarray(col[j], dtype=np.float64)
+            span = x1 - x0
+            frac = np.divide(t - x0, span, out=np.zeros_like(t), where=span > 0)
+            d = (y1 - y0 + 180.0) % 360.0 - 180.0
+            v = y0 + frac * d
             v = (v + 180.0) % 360.0 - 180.0
         else:
-            v = np.interp(t, trace.t, col)
+            v = np.interp(t, trace.t, np.asarray(col, dtype=np.float64))
         out[c] = v
+        release_rows(col, len(col))
+    release_rows(trace.t, len(trace.t))
     return out
+
+
+def frame_truth(run: BoardRun):
+    """truth_at the measurement time of every frame (measured_times), computed once per run."""
+    if run._truth is None:
+        frames = run.frames
+        run._truth = (truth_at(run.trace, measured_times(run, frames)) if len(frames) else
+                      None, )
+    return run._truth[0]
 
 
 def angle_error(est, true, wrap: bool):
@@ -402,17 +425,34 @@ def angle_error(est, true, wrap: bool):
     return e
 
 
+def _column(rows, name: str):
+    """One attribute of every frame or tick as an array (DecodedStream.column, TickTable.column,
+    or a list of Frame / Tick)."""
+    import numpy as np
+    if hasattr(rows, "column"):
+        return rows.column(name)
+    return np.asarray([getattr(r, name) for r in rows])
+
+
 def measured_times(run: BoardRun, frames) -> list[float]:
     """When each frame's data was measured: the start of the tick the frame was built in (its
     counter times FRAME_DIVISOR indexes the ticks from the first timer interrupt).  Truth is
     compared at that time, not at the frame's stop bit, which comes about 40 ms later (38 bytes
     on the wire) and would count the line's delay as attitude error.  A frame whose tick the
     meter did not see (none in a normal run) falls back to its stop-bit time."""
+    import numpy as np
+
     from firmware.frames import frame_ticks
+    if not len(frames):
+        return []
     clock = run.spec.clock_hz
-    ticks = run.ticks
-    idx = frame_ticks(frames) if frames else []
-    return [ticks[n].start / clock if n < len(ticks) else f.t for n, f in zip(idx, frames)]
+    starts = np.asarray(_column(run.ticks, "start"), dtype=np.int64)
+    idx = frame_ticks(frames)
+    seen = idx < len(starts)
+    stop = np.asarray(_column(frames, "t"), dtype=np.float64)
+    out = np.where(seen, starts[np.minimum(idx, max(len(starts) - 1, 0))] / clock
+                   if len(starts) else 0.0, stop)
+    return out.tolist()
 
 
 def rms_errors(run: BoardRun) -> dict | None:
@@ -423,19 +463,24 @@ def rms_errors(run: BoardRun) -> dict | None:
     import numpy as np
 
     from firmware.frames import ST_CALIBRATING
-    frames = [f for f in run.frames
-              if not (RMS_SKIPS_CALIBRATING and f.status & ST_CALIBRATING)]
-    truth = truth_at(run.trace, measured_times(run, frames)) if frames else None
+    frames = run.frames
+    if not len(frames):
+        return None
+    truth = frame_truth(run) if isinstance(run, BoardRun) else \
+        truth_at(run.trace, measured_times(run, frames))
     if truth is None:
         return None
-    known = np.ones(len(frames), dtype=bool)
+    status = np.asarray(_column(frames, "status"), dtype=np.int64)
+    keep = ~((status & ST_CALIBRATING) != 0) if RMS_SKIPS_CALIBRATING else \
+        np.ones(len(status), dtype=bool)
+    known = keep.copy()
     for axis in ("roll", "pitch", "yaw"):
         known &= np.isfinite(np.asarray(truth[f"true_{axis}"], dtype=np.float64))
     out = {"frames": int(known.sum())}
     if not known.any():
         return None
     for axis in ("roll", "pitch", "yaw"):
-        est = np.asarray([getattr(f, axis) for f in frames], dtype=np.float64)[known]
+        est = np.asarray(_column(frames, axis), dtype=np.float64)[known]
         tru = np.asarray(truth[f"true_{axis}"], dtype=np.float64)[known]
         e = angle_error(est, tru, wrap=axis == "yaw")
         if axis == "yaw":
@@ -444,35 +489,91 @@ def rms_errors(run: BoardRun) -> dict | None:
     return out
 
 
+def serial_table(result):
+    """Every byte the hosts decoded, in time order (ties by UART name, then as decoded: what
+    sorted(..., key=(time, uart)) gives): (times, uarts, which, values) with `uarts` the stream
+    names and `which` each byte's index into them."""
+    import numpy as np
+
+    from peripherals.board import SerialStream
+    uarts = list(result.serial)
+    streams = []
+    for name in uarts:
+        s = result.serial[name]
+        streams.append(s if isinstance(s, SerialStream) else SerialStream(
+            name, [b.time_s for b in s], [b.value for b in s], [b.framing_error for b in s],
+            [b.parity_error for b in s]))
+    if not streams:
+        return np.zeros(0), [], np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint8)
+    times = np.concatenate([s.times for s in streams])
+    which = np.concatenate([np.full(len(s), k, dtype=np.int64) for k, s in enumerate(streams)])
+    values = np.concatenate([s.values for s in streams])
+    rank = np.asarray([sorted(uarts).index(u) for u in uarts], dtype=np.int64)
+    order = np.lexsort((rank[which], times))            # stable: equal keys keep their order
+    return times[order], uarts, which[order], values[order]
+
+
+def _fmt_column(values) -> list[str]:
+    """VALUE_FORMAT of each value, "" where it is not finite."""
+    import numpy as np
+    v = np.asarray(values, dtype=np.float64)
+    fin = np.isfinite(v).tolist()
+    f = VALUE_FORMAT.format
+    return [f(x) if ok else "" for x, ok in zip(v.tolist(), fin)]
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    """The whole file written beside `path` and renamed over it (never a half-written file; a
+    symlink at `path` is replaced, not followed)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+
+
 def write_outputs(out: Path, run: BoardRun, summary_text: str) -> None:
-    """Every result file (see the module docstring)."""
+    """Every result file (see the module docstring).  The long ones are built with numpy
+    (emulator/textout.py), byte for byte what Python's formatting gives."""
+    import numpy as np
+
     from firmware.frames import FIELD_NAMES
+
+    from . import textout
+    assert TIME_FORMAT == "{:.9f}", "textout.fixed9 writes TIME_FORMAT"
     result = run.result
     out.mkdir(parents=True, exist_ok=True)
     uart1 = result.serial.get(SERIAL_BIN_UART)
-    (out / "serial.bin").write_bytes(uart1.data() if uart1 is not None else b"")
-    rows = sorted((b for bs in result.serial.values() for b in bs), key=lambda b: (b.time_s, b.uart))
-    _write_csv(out / "serial.csv", ["t", "uart", "byte"],
-               [[TIME_FORMAT.format(b.time_s), _uart_number(b.uart), b.value] for b in rows])
-    _write_csv(out / "leds.csv", ["t", "cycle", "value"],
-               [[TIME_FORMAT.format(ch.time_s), ch.cycle, ch.value] for ch in result.leds])
-    _write_csv(out / "violations.csv", ["cycle", "t", "pc", "device", "what"],
-               [[v.cycle, TIME_FORMAT.format(v.time_s), f"0x{v.pc:06X}", v.device, v.what]
-                for v in result.violations])
-    frames = list(run.frames)
-    truth = truth_at(run.trace, measured_times(run, frames)) if frames else None
+    _write_atomic(out / "serial.bin", uart1.data() if uart1 is not None else b"")
+    times, uarts, which, values = serial_table(result)
+    _write_atomic(out / "serial.csv", b"t,uart,byte\n" + textout.csv_lines(
+        [textout.fixed9(times), ",", textout.labels([_uart_number(u) for u in uarts], which),
+         ",", textout.ints(values)]))
+    leds = result.leds
+    _write_atomic(out / "leds.csv", b"t,cycle,value\n" + textout.csv_lines(
+        [textout.fixed9(np.fromiter((c.time_s for c in leds), np.float64, len(leds))), ",",
+         textout.ints(np.fromiter((c.cycle for c in leds), np.int64, len(leds))), ",",
+         textout.ints(np.fromiter((c.value for c in leds), np.int64, len(leds)))]))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["cycle", "t", "pc", "device", "what"])
+    w.writerows([v.cycle, TIME_FORMAT.format(v.time_s), f"0x{v.pc:06X}", v.device, v.what]
+                for v in result.violations)
+    _write_atomic(out / "violations.csv", buf.getvalue().encode("utf-8"))
+    frames = run.frames
+    truth = frame_truth(run) if len(frames) else None
     header = ["t", *FIELD_NAMES, "status"]
-    if truth is not None or (frames == [] and truth_at(run.trace, [0.0]) is not None):
+    cols = []
+    if len(frames):
+        cols = [textout.fixed9_strings(_column(frames, "t")),
+                *(_fmt_column(_column(frames, n)) for n in FIELD_NAMES),
+                [str(v) for v in np.asarray(_column(frames, "status")).tolist()]]
+    if truth is not None or (not len(frames) and truth_at(run.trace, [0.0]) is not None):
         header += ["true_roll", "true_pitch", "true_yaw"]
-    rows = []
-    for i, f in enumerate(frames):
-        row = [TIME_FORMAT.format(f.t), *(_fmt(getattr(f, n)) for n in FIELD_NAMES), f.status]
         if truth is not None:
-            row += [_fmt(float(truth[c][i])) for c in ("true_roll", "true_pitch", "true_yaw")]
-        rows.append(row)
-    _write_csv(out / "frames.csv", header, rows)
-    (out / "budget.json").write_text(json.dumps(run.report, indent=2) + "\n", encoding="utf-8")
-    (out / "summary.txt").write_text(summary_text + "\n", encoding="utf-8")
+            cols += [_fmt_column(truth[c]) for c in ("true_roll", "true_pitch", "true_yaw")]
+    text = ",".join(header) + "\n" + "".join(",".join(r) + "\n" for r in zip(*cols))
+    _write_atomic(out / "frames.csv", text.encode("utf-8"))
+    _write_atomic(out / "budget.json", (json.dumps(run.report, indent=2) + "\n").encode())
+    _write_atomic(out / "summary.txt", (summary_text + "\n").encode("utf-8"))
 
 
 def exceeded(report: dict, limit: float) -> bool:
@@ -493,7 +594,8 @@ def summary(run: BoardRun, limit: float = DEFAULT_BUDGET_LIMIT) -> str:
                  f"{fr['checksum_errors']} checksum errors, {fr['skipped_bytes']} bytes skipped, "
                  f"{fr['missing_by_counter']} missing by counter")
     for uart, bs in r.serial.items():
-        bad = sum(1 for b in bs if b.framing_error or b.parity_error)
+        bad = (int((bs.framing_errors | bs.parity_errors).sum()) if hasattr(bs, "framing_errors")
+               else sum(1 for b in bs if b.framing_error or b.parity_error))
         u = rep["uarts"].get(uart, {})
         lines.append(f"{uart}: {len(bs)} bytes at the host, line {100 * u.get('utilisation', 0):.1f}"
                      f" % busy" + (f", {bad} with framing/parity errors" if bad else ""))

@@ -39,7 +39,10 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
 
 from . import cpu as _cpu
 from .cpu import TINT0
@@ -69,24 +72,31 @@ def budget_cycles(clock_hz: float, seconds: float = TICK_SECONDS) -> int:
 
 
 def median(values) -> float:
-    """The middle value; the mean of the two middle ones for an even count (0 when empty)."""
-    v = sorted(values)
+    """The middle value; the mean of the two middle ones for an even count (0 when empty): an
+    int when that mean is whole."""
+    return median_sorted(sorted(values))
+
+
+def median_sorted(v) -> float:
     n = len(v)
     if n == 0:
         return 0
     if n % 2:
-        return v[n // 2]
-    a, b = v[n // 2 - 1], v[n // 2]
+        return int(v[n // 2])
+    a, b = int(v[n // 2 - 1]), int(v[n // 2])
     return (a + b) // 2 if (a + b) % 2 == 0 else (a + b) / 2
 
 
 def percentile(values, p: float) -> int:
     """Nearest rank: the smallest value with at least p % of the values <= it (0 when empty)."""
-    v = sorted(values)
-    if not v:
+    return percentile_sorted(sorted(values), p)
+
+
+def percentile_sorted(v, p: float) -> int:
+    if not len(v):
         return 0
     k = max(1, math.ceil(p / 100 * len(v)))
-    return v[k - 1]
+    return int(v[k - 1])
 
 
 @dataclass
@@ -100,22 +110,63 @@ class Tick:
         return self.end - self.start
 
 
+class TickTable(Sequence):
+    """Ticks as columns (`starts`, `ends`, `missed`, `cycles`: int64 arrays), so a run of hours
+    costs arrays, not objects; indexing and iteration give Tick, and it equals a list of Tick
+    with the same ticks."""
+
+    def __init__(self, starts=(), ends=(), missed=()):
+        self.starts = np.asarray(starts, dtype=np.int64)
+        self.ends = np.asarray(ends, dtype=np.int64)
+        self.missed = np.asarray(missed, dtype=np.int64)
+
+    @property
+    def cycles(self) -> np.ndarray:
+        return self.ends - self.starts
+
+    def column(self, name: str) -> np.ndarray:
+        """One Tick attribute of every tick: start, end, missed or cycles."""
+        return {"start": self.starts, "end": self.ends, "missed": self.missed}.get(name) \
+            if name != "cycles" else self.cycles
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return TickTable(self.starts[k], self.ends[k], self.missed[k])
+        return Tick(int(self.starts[k]), int(self.ends[k]), int(self.missed[k]))
+
+    def __iter__(self):
+        for s, e, m in zip(self.starts.tolist(), self.ends.tolist(), self.missed.tolist()):
+            yield Tick(s, e, m)
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, (list, tuple, TickTable)):
+            return list(self) == list(other)
+        return NotImplemented
+
+
+_NO_LOG = np.zeros((0, 6), dtype=np.int64)
+
+
 class BudgetMeter:
     """Records ticks, per-address cycles and TINT0 latencies from the CPU's own record
     (CPU.enable_budget_log: the interrupts it took and the IDLEs it ran, and cycles per PC),
     which keeps the CPU's fast loops on.  Reading `ticks`, `latencies`, `pc_cycles`,
-    `entry_cycles` or `missed_ticks` first folds in what the CPU recorded since (`update()`,
-    which the board runner also calls after each run step to keep the CPU's record short)."""
+    `entry_cycles` or `missed_ticks` first folds in what the CPU recorded since (`update()`;
+    the board runner calls it now and then during a long run to keep the CPU's record short).
+    The record is folded with numpy, a block of entries at a time."""
 
     def __init__(self, cpu, image=None):
         self.cpu = cpu
         self.image = image
-        self._ticks: list[Tick] = []
-        self._latencies: list[int] = []
+        self._blocks: list[tuple] = []          # (starts, ends, missed) of the closed ticks
+        self._lat_blocks: list[np.ndarray] = []
         self._pc_cycles: dict[int, int] = {}
         self._entry_cycles = 0
         self._missed = 0
-        self._open: Tick | None = None
+        self._open: tuple[int, int] | None = None   # (start, missed) of the tick still open
         self._exec_total = 0
         self.cpu.enable_budget_log()
 
@@ -123,23 +174,9 @@ class BudgetMeter:
         """Fold the CPU's record into ticks (see the module docstring for the definitions), and
         its cycles per PC unless profile=False (they are bounded by the code's size: a caller
         updating often may leave them for the end)."""
-        for kind, bit, before, after, entry, match in self.cpu.take_log():
-            if kind == _cpu.LOG_IDLE:
-                if self._open is not None:
-                    self._open.end = after
-                    self._ticks.append(self._open)
-                    self._open = None
-                continue
-            self._entry_cycles += entry
-            if bit != TINT0:
-                continue
-            if match >= 0:
-                self._latencies.append(after - match)
-            if self._open is not None:
-                self._open.missed += 1
-                self._missed += 1
-            else:
-                self._open = Tick(before, before)
+        log = self.cpu.take_log_array()
+        if len(log):
+            self._fold(log)
         prof = self.cpu.take_profile() if profile else None
         if prof:
             pcs = self._pc_cycles
@@ -147,12 +184,66 @@ class BudgetMeter:
                 pcs[pc] = pcs.get(pc, 0) + c
                 self._exec_total += c
 
+    def _fold(self, log: np.ndarray) -> None:
+        """One block of the record, rows (kind, bit, before, after, entry, match) in order.  A
+        tick opens at a TINT0 taken with none open and closes at the next IDLE; the TINT0s taken
+        while it is open are its misses; an IDLE with no tick open closes nothing."""
+        kind, bit, before, after, entry, match = log.T
+        ints = kind == _cpu.LOG_INTERRUPT
+        self._entry_cycles += int(entry[ints].sum())
+        tint = ints & (bit == TINT0)
+        hit = tint & (match >= 0)
+        if hit.any():
+            self._lat_blocks.append(after[hit] - match[hit])
+        ev = np.flatnonzero(tint | (kind == _cpu.LOG_IDLE))
+        if not len(ev):
+            return
+        is_t = tint[ev]
+        is_i = ~is_t
+        # group g: the events after the g-th IDLE up to and including the (g + 1)-th
+        g = np.cumsum(is_i) - is_i
+        ngroups = int(g[-1]) + 1
+        n_t = np.bincount(g[is_t], minlength=ngroups)
+        first_t = np.full(ngroups, -1, dtype=np.int64)
+        gt = g[is_t]
+        if len(gt):
+            u, k = np.unique(gt, return_index=True)
+            first_t[u] = ev[is_t][k]
+        closer = np.full(ngroups, -1, dtype=np.int64)
+        closer[g[is_i]] = ev[is_i]
+        start = np.where(first_t >= 0, before[np.maximum(first_t, 0)], 0)
+        missed = np.maximum(n_t - 1, 0)
+        opened = n_t > 0
+        if self._open is not None:              # the tick open before this block: group 0's
+            start[0] = self._open[0]
+            missed[0] = self._open[1] + n_t[0]
+            opened[0] = True
+        self._missed += int(missed.sum()) - (self._open[1] if self._open is not None else 0)
+        closed = opened & (closer >= 0)
+        if closed.any():
+            self._blocks.append((start[closed], after[closer[closed]], missed[closed]))
+        last = ngroups - 1
+        self._open = (int(start[last]), int(missed[last])) \
+            if opened[last] and closer[last] < 0 else None
+
     def _fresh(self, value):
         self.update()
-        return value
+        return value() if callable(value) else value
 
-    ticks = property(lambda self: self._fresh(self._ticks))
-    latencies = property(lambda self: self._fresh(self._latencies))
+    def _table(self) -> TickTable:
+        if not self._blocks:
+            return TickTable()
+        if len(self._blocks) > 1:
+            self._blocks = [tuple(np.concatenate(c) for c in zip(*self._blocks))]
+        return TickTable(*self._blocks[0])
+
+    def _latency_array(self) -> np.ndarray:
+        if len(self._lat_blocks) > 1:
+            self._lat_blocks = [np.concatenate(self._lat_blocks)]
+        return self._lat_blocks[0] if self._lat_blocks else np.zeros(0, dtype=np.int64)
+
+    ticks = property(lambda self: self._fresh(self._table))
+    latencies = property(lambda self: self._fresh(lambda: self._latency_array().tolist()))
     pc_cycles = property(lambda self: self._fresh(self._pc_cycles))
     entry_cycles = property(lambda self: self._fresh(self._entry_cycles))
     missed_ticks = property(lambda self: self._fresh(self._missed))
@@ -185,12 +276,17 @@ class BudgetMeter:
         self.update()
         clock = spec.clock_hz
         budget = budget_cycles(clock)
-        ticks = list(self._ticks)
-        if self._open is not None and result.cycles - self._open.start > budget:
+        table = self._table()
+        starts, cyc = table.starts, table.cycles
+        if self._open is not None and result.cycles - self._open[0] > budget:
             # still running at the end and already over budget: it counts (unfinished)
-            ticks.append(Tick(self._open.start, result.cycles, self._open.missed))
-        cyc = [t.cycles for t in ticks]
-        worst = max(ticks, key=lambda t: (t.cycles, -t.start)) if ticks else None
+            starts = np.append(starts, self._open[0])
+            cyc = np.append(cyc, result.cycles - self._open[0])
+        worst = None
+        if len(cyc):
+            top = np.flatnonzero(cyc == cyc.max())          # the earliest of the longest
+            worst = int(starts[top[np.argmin(starts[top])]])
+        srt = np.sort(cyc)
         seconds = result.seconds if seconds is None else seconds
         timing = getattr(self.cpu, "timing", None)
         totals = getattr(timing, "totals", None)
@@ -201,20 +297,20 @@ class BudgetMeter:
             causes = dict.fromkeys(CAUSES, 0)
             causes["base"] = self._exec_total + self.entry_cycles
             cause_source = "instruction table only (the CPU has no timing model)"
-        lat = self.latencies
+        lat = np.sort(self._latency_array())
         report = {
             "clock_hz": clock,
             "clkin_hz": spec.clkin_hz,
             "tick_seconds": TICK_SECONDS,
             "budget_cycles": budget,
             "ticks": len(cyc),
-            "missed_ticks": self.missed_ticks,
-            "min_cycles": min(cyc) if cyc else 0,
-            "median_cycles": median(cyc),
-            "p99_cycles": percentile(cyc, 99),
-            "max_cycles": max(cyc) if cyc else 0,
-            "worst_tick_t": round(worst.start / clock, 9) if worst else None,
-            "headroom": round(1 - (max(cyc) if cyc else 0) / budget, 6),
+            "missed_ticks": self._missed,
+            "min_cycles": int(srt[0]) if len(srt) else 0,
+            "median_cycles": median_sorted(srt),
+            "p99_cycles": percentile_sorted(srt, 99),
+            "max_cycles": int(srt[-1]) if len(srt) else 0,
+            "worst_tick_t": round(worst / clock, 9) if worst is not None else None,
+            "headroom": round(1 - (int(srt[-1]) if len(srt) else 0) / budget, 6),
             "busy_cycles": self._exec_total + self.entry_cycles,
             "run_cycles": result.cycles,
             "routines_inclusive_of_calls": ROUTINES_INCLUSIVE,
@@ -226,10 +322,10 @@ class BudgetMeter:
                 "definition": "H1 cycles from the timer-0 period match to the first instruction "
                               "of its interrupt routine",
                 "count": len(lat),
-                "min_cycles": min(lat) if lat else None,
-                "median_cycles": median(lat) if lat else None,
-                "max_cycles": max(lat) if lat else None,
-                "max_us": round(max(lat) / clock * 1e6, 3) if lat else None,
+                "min_cycles": int(lat[0]) if len(lat) else None,
+                "median_cycles": median_sorted(lat) if len(lat) else None,
+                "max_cycles": int(lat[-1]) if len(lat) else None,
+                "max_us": round(int(lat[-1]) / clock * 1e6, 3) if len(lat) else None,
             },
             "uarts": uart_utilisation(result, spec, seconds),
             "violations": [{"t": round(v.time_s, 9), "cycle": v.cycle, "pc": f"0x{v.pc:06X}",

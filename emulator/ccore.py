@@ -636,6 +636,11 @@ class CCPU:
     def take_log(self) -> list:
         return self.m.take_log()
 
+    def take_log_array(self):
+        """take_log as an (n, 6) int64 array (emulator.cpu.CPU.take_log_array)."""
+        import numpy as np
+        return np.frombuffer(self.m.take_log_bytes(), dtype=np.int64).reshape(-1, 6)
+
     def take_profile(self) -> dict:
         return self.m.take_profile()
 

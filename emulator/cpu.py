@@ -395,6 +395,11 @@ class CPU:
         out, self.log = self.log, []
         return out
 
+    def take_log_array(self):
+        """take_log as an (n, 6) int64 array: kind, bit, before, after, entry, match."""
+        import numpy as np
+        return np.asarray(self.take_log(), dtype=np.int64).reshape(-1, 6)
+
     def take_profile(self) -> dict:
         out, self.profile = self.profile, {}
         return out

@@ -190,16 +190,21 @@ def prefix(g: Golden, seconds: float) -> Golden:
 
 
 def from_run(run, trace_name: str, seconds: float) -> Golden:
-    from .board_run import TIME_FORMAT, _uart_number
-    rows = sorted((b for bs in run.result.serial.values() for b in bs),
-                  key=lambda b: (b.time_s, b.uart))
+    from . import textout
+    from .board_run import _uart_number, serial_table
+    times, uarts, which, values = serial_table(run.result)
+    numbers = [int(_uart_number(u)) for u in uarts]
     spec = run.spec
     clkin = int(spec.clkin_hz) if spec.clkin_hz == int(spec.clkin_hz) else repr(spec.clkin_hz)
+    ticks = run.ticks
+    starts = getattr(ticks, "starts", None)
+    pairs = (list(zip(starts.tolist(), ticks.cycles.tolist())) if starts is not None
+             else [(k.start, k.cycles) for k in ticks])
     return Golden(trace_name, seconds, f"{spec.name} clkin_hz={clkin}",
                   image_id(run.image),
-                  [(TIME_FORMAT.format(b.time_s), int(_uart_number(b.uart)), b.value)
-                   for b in rows],
-                  [(k.start, k.cycles) for k in run.ticks])
+                  list(zip(textout.fixed9_strings(times), [numbers[k] for k in which.tolist()],
+                           values.tolist())),
+                  pairs)
 
 
 # ---------------------------------------------------------------------------------------------

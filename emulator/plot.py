@@ -33,19 +33,22 @@ def require_matplotlib():
 
 
 def plot_run(run, out: Path) -> list[Path]:
-    from .board_run import angle_error, measured_times, truth_at
+    import numpy as np
+
+    from .board_run import _column, angle_error, measured_times, truth_at
     plt = require_matplotlib()
     out = Path(out)
-    frames = list(run.frames)
+    frames = run.frames
     # each frame at the time its data was measured (as frames.csv and the RMS in the summary)
-    t = measured_times(run, frames) if frames else []
-    truth = truth_at(run.trace, t) if frames else None
+    t = measured_times(run, frames) if len(frames) else []
+    truth = truth_at(run.trace, t) if len(frames) else None
+    est = {axis: _column(frames, axis) if len(frames) else [] for axis in ("roll", "pitch", "yaw")}
     meta = {"Software": "c31-imu emulator.plot"}
     paths = []
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=FIGSIZE)
     for ax, axis in zip(axes, ("roll", "pitch", "yaw")):
-        ax.plot(t, [getattr(f, axis) for f in frames], label="board", lw=1)
+        ax.plot(t, est[axis], label="board", lw=1)
         if truth is not None:
             ax.plot(t, truth[f"true_{axis}"], label="truth", lw=1)
         ax.set_ylabel(f"{axis} (deg)")
@@ -57,7 +60,7 @@ def plot_run(run, out: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=FIGSIZE)
     if truth is not None:
         for axis in ("roll", "pitch", "yaw"):
-            ax.plot(t, angle_error([getattr(f, axis) for f in frames], truth[f"true_{axis}"],
+            ax.plot(t, angle_error(est[axis], truth[f"true_{axis}"],
                                    wrap=axis == "yaw"), label=axis, lw=1)
         ax.legend(loc="upper right")
     else:
@@ -70,9 +73,10 @@ def plot_run(run, out: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=FIGSIZE)
     clock = run.report["clock_hz"]
     budget = run.report["budget_cycles"]
-    ax.plot([k.start / clock for k in run.ticks], [100.0 * k.cycles / budget for k in run.ticks],
-            lw=0.8, label="cycles per tick")
-    worst = max((k.cycles for k in run.ticks), default=0)
+    starts = np.asarray(_column(run.ticks, "start"), dtype=np.float64)
+    cycles = np.asarray(_column(run.ticks, "cycles"), dtype=np.float64)
+    ax.plot(starts / clock, 100.0 * cycles / budget, lw=0.8, label="cycles per tick")
+    worst = int(cycles.max()) if len(cycles) else 0
     # the budget line when the ticks come near it, else a scale that shows the ticks themselves
     top = 100.0 if worst > budget / 2 else max(1.0, 150.0 * worst / budget)
     if top >= 100.0:

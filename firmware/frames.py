@@ -26,6 +26,7 @@ accounted for: in a good frame, skipped, or trailing (an incomplete frame at the
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -210,20 +211,68 @@ def decode_frame(buf: bytes, offset: int = -1, t: float | None = None) -> Frame:
                  offset=offset, t=t, **vals)
 
 
-class DecodedStream(list):
-    """The good frames of a stream (a list of Frame), plus what happened to every other byte:
+class DecodedStream(Sequence):
+    """The good frames of a stream (a sequence of Frame), plus what happened to every other byte:
     skipped_bytes (not in any good frame: garbage, and the bytes of frames with a bad checksum),
     checksum_errors (sync pairs whose frame failed the checksum), trailing_bytes (an incomplete
     frame at the end), missing_frames (counter gaps between consecutive good frames).
-    Always: FRAME_LENGTH * len(frames) + skipped_bytes + trailing_bytes == total_bytes."""
+    Always: FRAME_LENGTH * len(frames) + skipped_bytes + trailing_bytes == total_bytes.
 
-    def __init__(self):
-        super().__init__()
+    The frames are held as columns (`column(name)`: "counter", "status", "offset", "t" or a
+    field name, as numpy arrays), so hours of frames cost arrays, not objects; indexing and
+    iteration give Frame objects."""
+
+    def __init__(self, offsets=(), counters=(), statuses=(), values=None, times=None):
+        self._offset = np.asarray(offsets, dtype=np.int64)
+        self._counter = np.asarray(counters, dtype=np.int64)
+        self._status = np.asarray(statuses, dtype=np.int64)
+        n = len(self._offset)
+        self._values = {name: np.asarray(values[name], dtype=np.float64) if values else
+                        np.zeros(n) for name in FIELD_NAMES}
+        self._t = None if times is None else np.asarray(times, dtype=np.float64)
         self.total_bytes = 0
         self.skipped_bytes = 0
         self.checksum_errors = 0
         self.trailing_bytes = 0
         self.missing_frames = 0
+
+    def __len__(self) -> int:
+        return len(self._offset)
+
+    def column(self, name: str) -> np.ndarray:
+        if name == "offset":
+            return self._offset
+        if name == "counter":
+            return self._counter
+        if name == "status":
+            return self._status
+        if name == "t":
+            return self._t if self._t is not None else np.full(len(self), np.nan)
+        return self._values[name]
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            out = DecodedStream(self._offset[k], self._counter[k], self._status[k],
+                                {n: v[k] for n, v in self._values.items()},
+                                None if self._t is None else self._t[k])
+            return out
+        if k < 0:
+            k += len(self)
+        if not 0 <= k < len(self):
+            raise IndexError("frame index out of range")
+        return Frame(counter=int(self._counter[k]), status=int(self._status[k]),
+                     offset=int(self._offset[k]),
+                     t=None if self._t is None else float(self._t[k]),
+                     **{n: float(v[k]) for n, v in self._values.items()})
+
+    def __iter__(self):
+        for k in range(len(self)):
+            yield self[k]
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, (list, tuple, DecodedStream)):
+            return list(self) == list(other)
+        return NotImplemented
 
     def summary(self) -> str:
         return (f"{len(self)} frames, {self.checksum_errors} checksum errors, "
@@ -231,45 +280,85 @@ class DecodedStream(list):
                 f"{self.missing_frames} frames missing by counter")
 
 
+def _checksums_ok(arr: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Whether the frame at each start has a good Fletcher-16 (fletcher16 on the columns: sum1 is
+    the bytes' sum, sum2 the sum of the running sums, i.e. of byte i weighted by n - i, mod 255)."""
+    ok = np.zeros(len(starts), dtype=bool)
+    nb = _BODY.stop - _BODY.start
+    weights = np.arange(nb, 0, -1, dtype=np.int64)
+    for lo in range(0, len(starts), 1 << 16):
+        st = starts[lo:lo + (1 << 16)]
+        body = arr[st[:, None] + np.arange(_BODY.start, _BODY.stop)[None, :]].astype(np.int64)
+        s1 = body.sum(axis=1) % 255
+        s2 = (body * weights).sum(axis=1) % 255
+        sent = (arr[st + FRAME_LENGTH - 2].astype(np.int64) << 8) | arr[st + FRAME_LENGTH - 1]
+        ok[lo:lo + len(st)] = ((s2 << 8) | s1) == sent
+    return ok
+
+
 def decode_stream(data: bytes, times=None) -> DecodedStream:
     """Decode a byte stream; `times` (optional, one per byte) stamps each frame with the time of
-    its last byte.  Resynchronises after garbage; counts, never silently drops, bad data."""
+    its last byte.  Resynchronises after garbage; counts, never silently drops, bad data.
+
+    The scan: find the next sync pair at or after the search position; an incomplete frame there
+    ends the stream (trailing bytes); a bad checksum counts and the search resumes one byte after
+    that sync; a good frame is taken and the search resumes after it.  The sync pairs and their
+    checksums are found with numpy, the walk over them is the same decisions in order."""
     data = bytes(data)
     n = len(data)
     if times is not None:
         times = np.asarray(times, dtype=np.float64)
         if times.shape != (n,):
             raise FrameError(f"decode_stream: {len(times)} times for {n} bytes")
-    out = DecodedStream()
-    out.total_bytes = n
-    pos = 0          # first byte not yet accounted for
-    search = 0
-    prev_counter = None
+    arr = np.frombuffer(data, dtype=np.uint8)
+    cand = np.flatnonzero((arr[:-1] == SYNC[0]) & (arr[1:] == SYNC[1])) if n > 1 else \
+        np.zeros(0, dtype=np.int64)
+    fits = cand[cand + FRAME_LENGTH <= n]
+    good = np.zeros(len(cand), dtype=bool)
+    good[:len(fits)] = _checksums_ok(arr, fits)           # cand is sorted: the fitting ones lead
+    cl, gl = cand.tolist(), good.tolist()
+    taken = []
+    errors = skipped = trailing = 0
+    pos = 0                          # first byte not yet accounted for
+    i, m = 0, len(cl)
     while True:
-        j = data.find(SYNC, search)
-        if j < 0:
+        if i >= m:
             # an incomplete sync pair may start on the last byte
             tail = n - 1 if n > pos and data[-1] == SYNC[0] else n
-            out.skipped_bytes += tail - pos
-            out.trailing_bytes = n - tail
+            skipped += tail - pos
+            trailing = n - tail
             break
+        j = cl[i]
         if j + FRAME_LENGTH > n:
-            out.skipped_bytes += j - pos
-            out.trailing_bytes = n - j
+            skipped += j - pos
+            trailing = n - j
             break
-        buf = data[j:j + FRAME_LENGTH]
-        if fletcher16(buf[_BODY]) != int.from_bytes(buf[FRAME_LENGTH - 2:], "big"):
-            out.checksum_errors += 1
-            search = j + 1
+        if not gl[i]:
+            errors += 1
+            i += 1
             continue
-        t = float(times[j + FRAME_LENGTH - 1]) if times is not None else None
-        fr = decode_frame(buf, offset=j, t=t)
-        if prev_counter is not None:
-            out.missing_frames += (fr.counter - prev_counter - 1) % 0x10000
-        prev_counter = fr.counter
-        out.append(fr)
-        out.skipped_bytes += j - pos
-        pos = search = j + FRAME_LENGTH
+        taken.append(j)
+        skipped += j - pos
+        pos = j + FRAME_LENGTH
+        i += 1
+        while i < m and cl[i] < pos:        # sync pairs inside the frame are not looked at
+            i += 1
+    st = np.asarray(taken, dtype=np.int64)
+    counters = (arr[st + 2].astype(np.int64) << 8) | arr[st + 3]
+    statuses = (arr[st + 4].astype(np.int64) << 8) | arr[st + 5]
+    values = {}
+    for k, (name, scale, _unit) in enumerate(FIELDS):
+        q = (arr[st + 6 + 2 * k].astype(np.int64) << 8) | arr[st + 7 + 2 * k]
+        q = np.where(q >= 0x8000, q - 0x10000, q)
+        values[name] = q.astype(np.float64) / scale
+    out = DecodedStream(st, counters, statuses, values,
+                        None if times is None else times[st + FRAME_LENGTH - 1])
+    out.total_bytes = n
+    out.skipped_bytes = skipped
+    out.checksum_errors = errors
+    out.trailing_bytes = trailing
+    if len(st) > 1:
+        out.missing_frames = int(((counters[1:] - counters[:-1] - 1) % 0x10000).sum())
     return out
 
 
@@ -323,12 +412,9 @@ def frames_from_model(res: dict, divisor: int = FRAME_DIVISOR) -> list[bytes]:
 def frame_ticks(frames_list) -> np.ndarray:
     """The tick after which each frame was built: its 16-bit counter unwrapped (assuming fewer
     than 65536 frames go missing between two decoded frames) times FRAME_DIVISOR."""
-    out = np.zeros(len(frames_list), dtype=np.int64)
-    base = 0
-    prev = None
-    for i, fr in enumerate(frames_list):
-        if prev is not None and fr.counter < prev:
-            base += 0x10000
-        prev = fr.counter
-        out[i] = (base + fr.counter) * FRAME_DIVISOR
-    return out
+    if isinstance(frames_list, DecodedStream):
+        c = frames_list.column("counter")
+    else:
+        c = np.asarray([fr.counter for fr in frames_list], dtype=np.int64)
+    wraps = np.concatenate([[0], np.cumsum(c[1:] < c[:-1])]) if len(c) else c
+    return (wraps * 0x10000 + c) * FRAME_DIVISOR

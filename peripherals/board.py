@@ -50,7 +50,11 @@ NO_TRACE_SENSOR_VOLTS = 0.0
 #: An access to an address no region decodes is a violation (and reads the undriven value) rather
 #: than a crash of the emulator.
 UNMAPPED_IS_VIOLATION = True
-#: Default for Board(timing=...): time the board with issue 4's model (emulator.timing): wait
+#: Trace rows more than this many seconds behind the time a run step reached give their memory
+#: back (Board._release_trace; the devices read the sensors at the present, the multiplexer's
+#: settling looks back microseconds): our choice, with a wide margin.
+TRACE_RELEASE_LAG_S = 1.0
+#: Default for Board(timing=...): time the board with the timing model (emulator.timing): wait
 #: states of the regions with SWW/WTCNT of 0x808064, pipeline conflicts, the cache.  False counts
 #: the instruction table's base cycles only (hand-countable; the tests that count by hand use it).
 CHARGE_WAIT_STATES = True
@@ -404,6 +408,7 @@ class Board:
         halt = None
         if end > self.cpu.cycles:
             halt = self.cpu.run(end - self.cpu.cycles)
+        self._release_trace(seconds)
         if halt is not None:
             if halt in _FAULT_HALTS:
                 detail = self.cpu.last_halt[1] if self.cpu.last_halt else ""
@@ -413,6 +418,22 @@ class Board:
                 self.sched.run_due(end)
             self.cpu.cycles = max(self.cpu.cycles, end)
         return self.result(seconds, halt) if collect else halt
+
+    def _release_trace(self, seconds: float) -> None:
+        """Give back the memory of the trace rows more than TRACE_RELEASE_LAG_S behind the time
+        reached (cache columns only: traces.cache.release_rows; a row used again is read from the
+        file again), so a run of hours holds about a step of the trace, not all of it."""
+        tr = self.trace
+        if tr is None or seconds < TRACE_RELEASE_LAG_S:
+            return
+        import numpy as np
+
+        from traces.cache import release_rows
+        t0 = float(tr.t[0]) if TRACE_TIME_ORIGIN == "first-sample" else 0.0
+        row = int(np.searchsorted(tr.t, t0 + seconds - TRACE_RELEASE_LAG_S))
+        release_rows(tr.t, row)
+        for c in tr.columns.values():
+            release_rows(c, row)
 
     # -- results --------------------------------------------------------------------------------
     def serial(self, uart: str) -> SerialStream:

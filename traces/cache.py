@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import mmap
 import os
 import re
 import shutil
 import tempfile
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +43,59 @@ HASH_BLOCK = 1 << 20
 #: temporary files and folders left by a killed reader are removed after this many seconds
 STALE_TMP_S = 3600.0
 _NPY_HEADER = 128            # numpy pads a 1-d header to 128 bytes for any length (checked)
+
+
+#: the mapping behind each memory-mapped column, by id (release_rows gives its pages back):
+#: (weak reference to the column, mmap, offset of the values, [bytes released so far])
+_MAPS: dict[int, tuple] = {}
+
+
+def mapping(a) -> tuple | None:
+    """(mmap, offset, [released]) of a memory-mapped cache column, else None."""
+    e = _MAPS.get(id(a))
+    return e[1:] if e is not None and e[0]() is a else None
+
+
+def _map_column(p: Path, rows: int) -> np.ndarray | None:
+    """A float64 .npy column of `rows` values, memory-mapped copy-on-write; None when the file is
+    not one."""
+    with open(p, "rb") as f:
+        major, _minor = np.lib.format.read_magic(f)
+        read = np.lib.format.read_array_header_1_0 if major == 1 else \
+            np.lib.format.read_array_header_2_0
+        shape, fortran, dtype = read(f)
+        offset = f.tell()
+        if shape != (rows,) or fortran or dtype != np.dtype("<f8"):
+            return None
+        if os.fstat(f.fileno()).st_size < offset + 8 * rows:
+            return None
+        if rows == 0:
+            return np.zeros(0, dtype=np.float64)
+        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_COPY)
+    a = np.frombuffer(mm, dtype="<f8", count=rows, offset=offset)
+    a.flags.writeable = False       # release_rows would drop a write: the columns are read-only
+    key = id(a)
+    _MAPS[key] = (weakref.ref(a), mm, offset, [0])
+    weakref.finalize(a, _MAPS.pop, key, None)
+    return a
+
+
+def release_rows(a: np.ndarray, rows: int) -> None:
+    """Give back the memory of the first `rows` values of `a` when it is a memory-mapped cache
+    column (its pages are read from the file again if they are used again); anything else is
+    left alone.  Long runs call it behind the time they have reached, so the columns of a
+    3-hour trace never all sit in memory."""
+    entry = mapping(a)
+    if entry is None or not hasattr(mmap, "MADV_DONTNEED"):
+        return
+    mm, offset, done = entry
+    end = (offset + 8 * max(0, min(rows, len(a)))) // mmap.PAGESIZE * mmap.PAGESIZE
+    if end > done[0]:
+        try:
+            mm.madvise(mmap.MADV_DONTNEED, done[0], end - done[0])
+        except (OSError, ValueError):
+            return
+        done[0] = end
 
 
 def _umask() -> int:
@@ -167,15 +222,12 @@ class Entry:
         return info
 
     def column(self, j: int, rows: int) -> np.ndarray | None:
-        """Column j memory-mapped (copy-on-write: writable, the file never changes), or None."""
+        """Column j memory-mapped read-only (the file never changes), or None."""
         p = self.folder / f"c{j}.npy"
         try:
-            a = np.load(p, mmap_mode="c", allow_pickle=False)
+            return _map_column(p, rows)
         except Exception:                    # noqa: BLE001 - a damaged file is just not there
             return None
-        if a.shape != (rows,) or a.dtype != np.dtype("<f8"):
-            return None
-        return a.view(np.ndarray)
 
     # -- writing -----------------------------------------------------------------------------
     def writable_folder(self) -> Path | None:

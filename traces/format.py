@@ -104,6 +104,9 @@ class Trace:
     columns: dict[str, np.ndarray]
     meta: dict[str, str] = field(default_factory=dict)
     path: str | None = None
+    #: SHA-256 of the file's bytes when the columns came from the cache (two reads with the same
+    #: digest hold the same data), else None
+    digest: str | None = None
 
     @property
     def duration(self) -> float:
@@ -608,7 +611,7 @@ class _FastReader:
                     have[j] = a
             parse = [j for j, _ in self._load(header) if j not in have]
             if not parse:
-                return self._trace(header, info["meta"], have)
+                return self._trace(header, info["meta"], have, entry.digest)
         folder = entry.writable_folder()
         if folder is None:
             return self._from_memory()
@@ -642,7 +645,7 @@ class _FastReader:
             if a is None:
                 return self._from_memory()
             have[j] = a
-        return self._trace(header, meta, have)
+        return self._trace(header, meta, have, entry.digest)
 
     def _from_memory(self) -> Trace:
         cols: dict[int, _Column] = {}
@@ -660,7 +663,7 @@ class _FastReader:
         header, meta, rows = self._scan(choose, sink, None, convert=True)
         return self._trace(header, meta, {j: c.values() for j, c in cols.items()})
 
-    def _trace(self, header, meta, arrays: dict[int, np.ndarray]) -> Trace:
+    def _trace(self, header, meta, arrays: dict[int, np.ndarray], digest=None) -> Trace:
         t = None
         columns: dict[str, np.ndarray] = {}
         for j, name in self._load(header):
@@ -671,7 +674,7 @@ class _FastReader:
             if not self.voltages and name in VOLT_COLUMNS:
                 continue
             columns[name] = a if a.dtype == self.dtype else a.astype(self.dtype)
-        return Trace(t=t, columns=columns, meta=dict(meta), path=str(self.path))
+        return Trace(t=t, columns=columns, meta=dict(meta), path=str(self.path), digest=digest)
 
     def _scan(self, choose, sink, hasher, convert: bool):
         """One pass over the file: header, then the numeric block in FAST_BLOCK pieces.  choose(header)

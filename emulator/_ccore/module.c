@@ -389,6 +389,22 @@ static PyObject *PyMachine_take_log(PyMachine *self, PyObject *noargs) {
     return l;
 }
 
+/* take_log as bytes: six int64 per entry (kind, bit, before, after, entry, match), native order */
+static PyObject *PyMachine_take_log_bytes(PyMachine *self, PyObject *noargs) {
+    (void)noargs;
+    SELF_M;
+    PyObject *b = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)m->nlog * 6 * (Py_ssize_t)sizeof(int64_t));
+    if (!b) return NULL;
+    int64_t *out = (int64_t *)PyBytes_AS_STRING(b);
+    for (int i = 0; i < m->nlog; i++) {
+        LogEntry *e = &m->log[i];
+        out[6 * i] = e->kind; out[6 * i + 1] = e->bit; out[6 * i + 2] = e->before;
+        out[6 * i + 3] = e->after; out[6 * i + 4] = e->entry; out[6 * i + 5] = e->match;
+    }
+    m->nlog = 0;
+    return b;
+}
+
 static PyObject *PyMachine_take_accesses(PyMachine *self, PyObject *noargs) {
     (void)noargs;
     SELF_M;
@@ -865,6 +881,7 @@ static PyMethodDef PyMachine_methods[] = {
     {"timing_state", (PyCFunction)PyMachine_timing_state, METH_NOARGS, NULL},
     {"reports", (PyCFunction)PyMachine_reports, METH_NOARGS, NULL},
     {"take_log", (PyCFunction)PyMachine_take_log, METH_NOARGS, NULL},
+    {"take_log_bytes", (PyCFunction)PyMachine_take_log_bytes, METH_NOARGS, NULL},
     {"take_accesses", (PyCFunction)PyMachine_take_accesses, METH_NOARGS, NULL},
     {"take_profile", (PyCFunction)PyMachine_take_profile, METH_NOARGS, NULL},
     {"set_breakpoint", (PyCFunction)PyMachine_set_breakpoint, METH_VARARGS, NULL},

@@ -170,3 +170,39 @@ def test_frame_ticks_unwrap_the_counter():
     data = b"".join(f.encode_frame(rec(counter=c)) for c in (65534, 65535, 0, 2))
     ticks = f.frame_ticks(f.decode_stream(data))
     assert list(ticks) == [65534 * 5, 65535 * 5, 65536 * 5, 65538 * 5]
+
+
+def test_column_decoder_matches_the_byte_scan_on_damaged_streams():
+    """Random streams of frames, garbage, false sync pairs, cut frames and flipped bits: the same
+    frames (every field, offset, time) and the same counts as the reference scan."""
+    import random
+
+    from tests.firmware.frames_ref import decode_stream_ref
+    rnd = random.Random(11)
+    for trial in range(300):
+        parts = []
+        for k in range(rnd.randrange(0, 12)):
+            r = rnd.random()
+            fr = bytearray(f.encode_frame(rec(counter=rnd.randrange(65536),
+                                              status=rnd.randrange(65536),
+                                              roll=rnd.uniform(-180, 180),
+                                              pos_heave=rnd.uniform(-300, 300))))
+            if r < 0.15:
+                fr[rnd.randrange(2, 38)] ^= 1 << rnd.randrange(8)      # checksum error
+            elif r < 0.25:
+                fr = fr[:rnd.randrange(1, 38)]                           # cut short
+            elif r < 0.35:
+                fr = bytearray(rnd.choice([b"\xA5", b"\x5A", b"\xA5\x5A", b"\x00\xA5\x5A\x01"]))
+            elif r < 0.45:
+                fr = bytearray(rnd.randrange(256) for _ in range(rnd.randrange(1, 50)))
+            parts.append(bytes(fr))
+        data = b"".join(parts)
+        times = [0.25 * i + trial for i in range(len(data))] if trial % 2 else None
+        want, counts = decode_stream_ref(data, times)
+        got = f.decode_stream(data, times)
+        assert list(got) == want, trial
+        for k, v in counts.items():
+            assert getattr(got, k) == v, (trial, k)
+        assert len(got) == len(want)
+        if want:
+            assert got[-1] == want[-1] and got[1:] == want[1:]

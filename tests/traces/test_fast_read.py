@@ -186,9 +186,44 @@ def test_second_read_comes_from_the_cache(tmp_path, cache_env, monkeypatch):
     monkeypatch.setattr(F._FastReader, "_scan", lambda *a, **k: pytest.fail("parsed again"))
     second = read_trace(p)
     _assert_same(first, second)
-    assert isinstance(second.columns["acc_x"].base, np.memmap)
-    second.columns["acc_x"][0] = 99.0                # copy-on-write: the cache stays as it was
+    col = second.columns["acc_x"]
+    assert C.mapping(col) is not None                # memory-mapped, so its pages can go back
+    assert not col.flags.writeable                   # read-only: release_rows drops no write
+    with pytest.raises(ValueError):
+        col[0] = 99.0
+    c = col.copy()
+    c[0] = 99.0
     _assert_same(read_trace(p), first)
+
+
+def test_release_rows_gives_pages_back_and_values_stay(tmp_path, cache_env):
+    """After release_rows the process holds fewer resident pages of the column (mincore-free
+    check: /proc/self/smaps Rss of the mapping), and reading gives the same values again."""
+    import mmap
+    import re
+    p = _sample(tmp_path, n=200_000)
+    read_trace(p)
+    tr = read_trace(p)
+    col = tr.columns["acc_x"]
+    want = np.array(col)                             # touches every page
+    mm = C.mapping(col)[0]
+
+    def rss_kb():
+        text = open("/proc/self/smaps").read()
+        addr = np.frombuffer(mm, dtype=np.uint8).ctypes.data
+        total = 0
+        for m in re.finditer(r"^([0-9a-f]+)-([0-9a-f]+) .*?\nRss:\s+(\d+) kB", text, re.M | re.S):
+            lo, hi = int(m.group(1), 16), int(m.group(2), 16)
+            if lo <= addr < hi:
+                total += int(m.group(3))
+        return total
+    if not hasattr(mmap, "MADV_DONTNEED") or rss_kb() == 0:
+        pytest.skip("no madvise or no /proc smaps here")
+    before = rss_kb()
+    C.release_rows(col, len(col))
+    after = rss_kb()
+    assert after < before / 4, (before, after)
+    assert np.array_equal(np.array(col), want)       # read from the file again
 
 
 def test_columns_are_added_as_asked(tmp_path, cache_env):

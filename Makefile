@@ -5,8 +5,11 @@ VENV    := .venv
 PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 # make bench: emulated seconds of the default trace per real-time-factor run, and the run count
-BENCH_SECONDS ?= 5
+# (the Python core's board runs are shorter: it is the slow reference); the long trace's folder
+BENCH_SECONDS ?= 20
 BENCH_RUNS    ?= 3
+BENCH_PY_SECONDS ?= 3
+BENCH_DIR     ?= .bench
 
 .PHONY: run test bench firmware traces golden plot-extra clean
 
@@ -26,11 +29,21 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PYTHON) -m pytest
 
-# Emulated M instructions/s on the CPU kernels, then the firmware's real-time factor on the default
-# trace (emulated seconds per wall second); each the median of several runs.
-bench: $(STAMP)
-	$(PYTHON) -m emulator bench
-	$(PYTHON) -m emulator run --bench $(BENCH_RUNS) --seconds $(BENCH_SECONDS)
+# For each core that runs here: M instructions/s on the CPU kernels, the firmware's real-time
+# factor on the default trace with and without the timing model (emulated seconds per wall
+# second, median of several runs), then the 10-minute static trace's factor and peak memory.
+bench: $(STAMP) $(BENCH_DIR)/static600.csv.gz
+	@for core in $$($(PYTHON) -m emulator.core); do \
+	  if [ $$core = c ]; then s=$(BENCH_SECONDS); r=$(BENCH_RUNS); else s=$(BENCH_PY_SECONDS); r=1; fi; \
+	  $(PYTHON) -m emulator bench --core $$core || exit 1; \
+	  $(PYTHON) -m emulator run --core $$core --bench $$r --seconds $$s || exit 1; \
+	  $(PYTHON) -m emulator run --core $$core --bench $$r --seconds $$s --no-timing || exit 1; \
+	done
+	$(PYTHON) -m emulator run --bench 1 --trace $(BENCH_DIR)/static600.csv.gz
+
+$(BENCH_DIR)/static600.csv.gz: $(STAMP)
+	mkdir -p $(BENCH_DIR)
+	$(PYTHON) -m traces generate static --seconds 600 -o $@
 
 firmware: $(STAMP)
 	$(PYTHON) -m firmware build
@@ -47,4 +60,4 @@ plot-extra: $(STAMP)
 	$(PYTHON) -m pip install --quiet -e '.[plot]'
 
 clean:
-	rm -rf $(VENV) out build firmware/build
+	rm -rf $(VENV) out build firmware/build $(BENCH_DIR)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 
 from .bus import RAM0_START, RAM1_START
@@ -46,23 +47,25 @@ e:      mpyf3 *ar0++, *ar1++, r0 || addf3 r0, r2, r2
 """
 
 
-def _machine(src: str, timing: bool = False, wait_states: int = 0):
+def _machine(src: str, timing: bool = False, wait_states: int = 0, core: str | None = None):
     from .asm import assemble
     from .run import bare_reset, build_bare, load_into
     res = assemble(src, "<bench>")
     if res.errors:
         raise RuntimeError("bench program does not assemble: " + "; ".join(res.errors))
-    bus, sched, cpu = build_bare(timing=timing, external=wait_states > 0, wait_states=wait_states)
+    bus, sched, cpu = build_bare(timing=timing, external=wait_states > 0, wait_states=wait_states,
+                                 core=core)
     load_into(bus, res.image)
     bare_reset(cpu)
     cpu.pc = res.image.symbols["start"].value
     return cpu
 
 
-def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0) -> tuple[float, int]:
+def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0,
+            core: str | None = None) -> tuple[float, int]:
     """(M instructions/s, instructions) of one run of loop `kind` with `n` iterations."""
     if kind == "int":
-        cpu = _machine(INT_LOOP, timing, wait_states)
+        cpu = _machine(INT_LOOP, timing, wait_states, core)
         cpu.set_reg("ar1", n)
         cpu.set_reg("ar0", RAM0_START)
         cpu.set_reg("ar2", RAM1_START)
@@ -70,7 +73,7 @@ def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0) -> tu
             if cpu.bus.region_at(a).lazy:
                 cpu.bus.poke(a, 0)                        # allocate: plain RAM fast path
     else:
-        cpu = _machine(FLOAT_LOOP, timing, wait_states)
+        cpu = _machine(FLOAT_LOOP, timing, wait_states, core)
         cpu.set_reg("rc", n)
         cpu.set_reg("ar4", RAM0_START)
         cpu.set_reg("ar5", RAM1_START)
@@ -86,12 +89,23 @@ def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0) -> tu
 
 
 def main(argv: list[str]) -> int:
+    from .core import CoreError, add_option, choose
     p = argparse.ArgumentParser(prog="python -m emulator bench")
+    add_option(p)
     p.add_argument("--runs", type=int, default=5)
     p.add_argument("--iterations", type=int, default=40_000)
     p.add_argument("--timing", choices=("off", "on", "both"), default="both",
                    help="without the timing model, with it, or both (default)")
     args = p.parse_args(argv)
+    try:
+        core = choose(args.core)
+    except CoreError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.runs < 1 or args.iterations < 6:
+        print("error: bench: --runs must be >= 1 and --iterations >= 6", file=sys.stderr)
+        return 2
+    print(f"CPU kernels on the {core} core:")
     cases = []
     for kind, label in (("int", "integer/AR loop"), ("float", "float MAC loop (MPYF3||ADDF3)")):
         if args.timing in ("off", "both"):
@@ -107,8 +121,8 @@ def main(argv: list[str]) -> int:
             n = args.iterations if kind == "int" else args.iterations // 6
             if waits:
                 n //= 4
-            rate, count = measure(kind, n, timing, waits)
+            rate, count = measure(kind, n, timing, waits, core)
             rates.append(rate)
-        print(f"{label:42s} {statistics.median(rates):6.2f} M instructions/s "
+        print(f"  {label:40s} {statistics.median(rates):6.2f} M instructions/s "
               f"(median of {len(rates)}, {count} instructions each)")
     return 0

@@ -298,7 +298,7 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
     if uart1 is None:
         frames = decode_stream(b"", [])
     else:
-        frames = decode_stream(uart1.data(), uart1.times.tolist())
+        frames = decode_stream(uart1.data(), uart1.times)
     report["frames"] = {"decoded": len(frames), "checksum_errors": frames.checksum_errors,
                         "skipped_bytes": frames.skipped_bytes,
                         "missing_by_counter": frames.missing_frames,
@@ -522,12 +522,19 @@ def _fmt_column(values) -> list[str]:
     return [f(x) if ok else "" for x, ok in zip(v.tolist(), fin)]
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    """The whole file written beside `path` and renamed over it (never a half-written file; a
-    symlink at `path` is replaced, not followed)."""
+def _write_atomic(path: Path, data) -> None:
+    """The whole file (bytes, or an iterable of byte blocks) written beside `path` and renamed
+    over it (never a half-written file; a symlink at `path` is replaced, not followed)."""
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
+    with open(tmp, "wb") as f:
+        for block in ([data] if isinstance(data, bytes) else data):
+            f.write(block)
     tmp.replace(path)
+
+
+def _chain(first: bytes, rest):
+    yield first
+    yield from rest
 
 
 def write_outputs(out: Path, run: BoardRun, summary_text: str) -> None:
@@ -544,14 +551,14 @@ def write_outputs(out: Path, run: BoardRun, summary_text: str) -> None:
     uart1 = result.serial.get(SERIAL_BIN_UART)
     _write_atomic(out / "serial.bin", uart1.data() if uart1 is not None else b"")
     times, uarts, which, values = serial_table(result)
-    _write_atomic(out / "serial.csv", b"t,uart,byte\n" + textout.csv_lines(
+    _write_atomic(out / "serial.csv", _chain(b"t,uart,byte\n", textout.csv_blocks(
         [textout.fixed9(times), ",", textout.labels([_uart_number(u) for u in uarts], which),
-         ",", textout.ints(values)]))
+         ",", textout.ints(values)])))
     leds = result.leds
-    _write_atomic(out / "leds.csv", b"t,cycle,value\n" + textout.csv_lines(
+    _write_atomic(out / "leds.csv", _chain(b"t,cycle,value\n", textout.csv_blocks(
         [textout.fixed9(np.fromiter((c.time_s for c in leds), np.float64, len(leds))), ",",
          textout.ints(np.fromiter((c.cycle for c in leds), np.int64, len(leds))), ",",
-         textout.ints(np.fromiter((c.value for c in leds), np.int64, len(leds)))]))
+         textout.ints(np.fromiter((c.value for c in leds), np.int64, len(leds)))])))
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["cycle", "t", "pc", "device", "what"])
@@ -561,17 +568,25 @@ def write_outputs(out: Path, run: BoardRun, summary_text: str) -> None:
     frames = run.frames
     truth = frame_truth(run) if len(frames) else None
     header = ["t", *FIELD_NAMES, "status"]
-    cols = []
-    if len(frames):
-        cols = [textout.fixed9_strings(_column(frames, "t")),
-                *(_fmt_column(_column(frames, n)) for n in FIELD_NAMES),
-                [str(v) for v in np.asarray(_column(frames, "status")).tolist()]]
-    if truth is not None or (not len(frames) and truth_at(run.trace, [0.0]) is not None):
+    with_truth = truth is not None or (not len(frames) and truth_at(run.trace, [0.0]) is not None)
+    if with_truth:
         header += ["true_roll", "true_pitch", "true_yaw"]
-        if truth is not None:
-            cols += [_fmt_column(truth[c]) for c in ("true_roll", "true_pitch", "true_yaw")]
-    text = ",".join(header) + "\n" + "".join(",".join(r) + "\n" for r in zip(*cols))
-    _write_atomic(out / "frames.csv", text.encode("utf-8"))
+
+    def frame_blocks():
+        yield (",".join(header) + "\n").encode("utf-8")
+        n = len(frames)
+        full = {name: _column(frames, name) for name in ("t", *FIELD_NAMES, "status")} if n \
+            else {}
+        for lo in range(0, n, textout.BLOCK_LINES):
+            hi = min(n, lo + textout.BLOCK_LINES)
+            cols = [textout.fixed9_strings(full["t"][lo:hi]),
+                    *(_fmt_column(full[name][lo:hi]) for name in FIELD_NAMES),
+                    [str(v) for v in np.asarray(full["status"][lo:hi]).tolist()]]
+            if truth is not None:
+                cols += [_fmt_column(truth[c][lo:hi]) for c in ("true_roll", "true_pitch",
+                                                                 "true_yaw")]
+            yield "".join(",".join(r) + "\n" for r in zip(*cols)).encode("utf-8")
+    _write_atomic(out / "frames.csv", frame_blocks())
     _write_atomic(out / "budget.json", (json.dumps(run.report, indent=2) + "\n").encode())
     _write_atomic(out / "summary.txt", (summary_text + "\n").encode("utf-8"))
 
@@ -693,8 +708,11 @@ def _bench(runs_text: str, spec, image, trace, seconds, feeds, timing=True, core
     for _ in range(runs):
         run = run_board(spec, image, trace, seconds, feeds, timing=timing, core=core)
         factors.append(run.result.seconds / run.wall_s if run.wall_s > 0 else float("inf"))
+    import resource
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024   # Linux: KB
     print(f"firmware on {getattr(run.trace, 'path', None) or 'no trace'} ({core} core"
           f"{'' if timing else ', no timing model'}): "
           f"{statistics.median(factors):.2f}x real time "
-          f"(median of {runs} runs of {run.result.seconds:g} emulated s)")
+          f"(median of {runs} runs of {run.result.seconds:g} emulated s; peak memory "
+          f"{peak_mb:.0f} MB)")
     return 0

@@ -141,9 +141,12 @@ class Bus:
             page = self._pages[p] = [0] * PAGE_WORDS
         return page
 
-    def _refresh_pages(self, region: Region) -> None:
-        """Install fast-path entries for pages wholly inside `region` (and allocated)."""
-        for p in range(region.start >> PAGE_BITS, (region.end >> PAGE_BITS) + 1):
+    def _refresh_pages(self, region: Region, only: int | None = None) -> None:
+        """Install fast-path entries for pages wholly inside `region` (and allocated); `only`:
+        just that page (one allocated on first write: not every page of a 16M-word region)."""
+        pages = range(region.start >> PAGE_BITS, (region.end >> PAGE_BITS) + 1) if only is None \
+            else (only,)
+        for p in pages:
             lo, hi = p << PAGE_BITS, (p << PAGE_BITS) + PAGE_MASK
             if lo < region.start or hi > region.end or p not in self._pages:
                 continue
@@ -188,7 +191,7 @@ class Bus:
         fresh = p not in self._pages
         self._page(p)[a & PAGE_MASK] = value & WORD_MASK
         if fresh:
-            self._refresh_pages(r)
+            self._refresh_pages(r, p)
         self.code_cache.pop(a, None)
 
     def load(self, address: int, words) -> None:
@@ -256,7 +259,7 @@ class Bus:
         fresh = p not in self._pages
         self._page(p)[a & PAGE_MASK] = value
         if fresh:
-            self._refresh_pages(r)
+            self._refresh_pages(r, p)
         self.code_cache.pop(a, None)
 
 

@@ -35,6 +35,16 @@ def resolve(core: str | None = None) -> str:
     return "c" if ccore.extension() is not None else "python"
 
 
+def available() -> tuple[str, ...]:
+    """The cores that can run here (the compiled one only when it is built)."""
+    from . import ccore
+    return tuple(c for c in CORES if c == "python" or ccore.extension() is not None)
+
+
+if __name__ == "__main__":             # `python -m emulator.core`: the cores that run here
+    print(" ".join(available()))
+
+
 def fallback_notice() -> str | None:
     """One line when the default falls back to the Python core, else None."""
     from . import ccore

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: lines built per block (bounds the temporary arrays: about 30 bytes per line per array)
-BLOCK_LINES = 1 << 20
+#: lines built per block (bounds the temporary arrays: a few hundred bytes per line in all)
+BLOCK_LINES = 1 << 16
 _P10 = 10 ** np.arange(20, dtype=np.uint64)
 
 
@@ -91,6 +91,12 @@ def _digits(v: np.ndarray, min_width: int = 1) -> tuple[np.ndarray, np.ndarray]:
 
 def csv_lines(parts) -> bytes:
     """The lines made of `parts` (see the module docstring), each ending in "\\n"."""
+    return b"".join(csv_blocks(parts))
+
+
+def csv_blocks(parts):
+    """csv_lines as a sequence of byte blocks of at most BLOCK_LINES lines each (to write a long
+    file without holding it whole)."""
     parts = [p if isinstance(p, _Part) else _Part("sep", str(p).encode("ascii")) for p in parts]
     cols = [p for p in parts if p.kind != "sep"]
     if not cols:
@@ -100,7 +106,6 @@ def csv_lines(parts) -> bytes:
     n = rows(cols[0])
     if any(rows(p) != n for p in cols):
         raise ValueError("csv_lines: columns of different lengths")
-    out = []
     for lo in range(0, n, BLOCK_LINES):
         hi = min(n, lo + BLOCK_LINES)
         m = hi - lo
@@ -139,5 +144,4 @@ def csv_lines(parts) -> bytes:
         masks.append(np.ones((m, 1), dtype=bool))
         block = np.hstack(chars)
         keep = np.hstack(masks)
-        out.append(block[keep].tobytes())
-    return b"".join(out)
+        yield block[keep].tobytes()

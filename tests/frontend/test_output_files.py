@@ -1,0 +1,73 @@
+"""The run's long output files (serial.csv, leds.csv, frames.csv) against a reference writer:
+one Python format call per value and csv.writer, the way the files are defined (the module
+docstring of emulator/board_run.py), on the project's firmware with a trace that has occluded
+truth (empty cells) and with blocks small enough that every file spans several."""
+import csv
+import io
+import math
+
+import pytest
+
+from emulator import board_run as br
+from emulator import textout
+from firmware.frames import FIELD_NAMES
+
+BROAD = "traces/broad/broad-14_undisturbed_slow_translation_with_breaks_B.csv.gz"
+
+
+def _csv(header, rows) -> bytes:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return buf.getvalue().encode()
+
+
+def _num(v):
+    return "{:.6g}".format(v) if math.isfinite(v) else ""
+
+
+def reference_files(run):
+    r = run.result
+    rows = sorted((b for bs in r.serial.values() for b in bs), key=lambda b: (b.time_s, b.uart))
+    serial = _csv(["t", "uart", "byte"],
+                  [["{:.9f}".format(b.time_s), b.uart.replace("uart", ""), b.value] for b in rows])
+    leds = _csv(["t", "cycle", "value"],
+                [["{:.9f}".format(c.time_s), c.cycle, c.value] for c in r.leds])
+    frames = list(run.frames)
+    truth = br.truth_at(run.trace, br.measured_times(run, frames))
+    out = []
+    for i, f in enumerate(frames):
+        out.append(["{:.9f}".format(f.t), *(_num(getattr(f, n)) for n in FIELD_NAMES), f.status,
+                    *(_num(float(truth[c][i])) for c in ("true_roll", "true_pitch", "true_yaw"))])
+    frames_csv = _csv(["t", *FIELD_NAMES, "status", "true_roll", "true_pitch", "true_yaw"], out)
+    return {"serial.csv": serial, "leds.csv": leds, "frames.csv": frames_csv}
+
+
+@pytest.fixture(scope="module")
+def broad_run():
+    spec = br.board_spec(None, None)
+    image = br.load_program(br._parser().parse_args([]), spec)
+    return br.run_board(spec, image, BROAD, 8.0)
+
+
+@pytest.mark.parametrize("block", [textout.BLOCK_LINES, 7])
+def test_long_files_match_the_reference_writer(broad_run, tmp_path, monkeypatch, block):
+    monkeypatch.setattr(textout, "BLOCK_LINES", block)
+    br.write_outputs(tmp_path, broad_run, "summary")
+    want = reference_files(broad_run)
+    assert b",," in want["frames.csv"]              # the trace's truth has gaps: empty cells
+    for name, data in want.items():
+        assert (tmp_path / name).read_bytes() == data, name
+    assert not list(tmp_path.glob(".*.tmp"))          # every file renamed into place
+
+
+def test_output_replaces_a_symlink_instead_of_following_it(broad_run, tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.txt").symlink_to(victim)
+    br.write_outputs(out, broad_run, "summary")
+    assert victim.read_text() == "keep me"
+    assert not (out / "summary.txt").is_symlink()

@@ -26,8 +26,9 @@ $(STAMP): pyproject.toml setup.py $(wildcard emulator/_ccore/*.c emulator/_ccore
 run: $(STAMP)
 	$(PYTHON) -m emulator run
 
+# on every core when pytest-xdist is there (the test extra brings it), a test file per worker
 test: $(STAMP)
-	$(PYTHON) -m pytest
+	$(PYTHON) -m pytest $$($(PYTHON) -c 'import xdist' 2>/dev/null && printf '%s' '-n auto --dist loadfile')
 
 # For each core that runs here: M instructions/s on the CPU kernels, the firmware's real-time
 # factor on the default trace with and without the timing model (emulated seconds per wall

@@ -197,7 +197,6 @@ def section_map(board=None, out_dir: Path | None = None) -> dict:
 def build(force: bool = False, board=None, out: Path | str | None = None) -> Path:
     """Build build/imu.out (or `out`) from source when a source or the board file is newer than
     it (always with force); returns the image path."""
-    from emulator.image import write_coff  # noqa: PLC0415
     from peripherals.boardspec import DEFAULT_BOARD  # noqa: PLC0415
     board_path = Path(board) if board else DEFAULT_BOARD
     out_path = Path(out) if out else BUILD_DIR / IMAGE_NAME
@@ -215,18 +214,35 @@ def build(force: bool = False, board=None, out: Path | str | None = None) -> Pat
     inc = board_include(board_path)
     inc_path = out_dir / BOARD_INC
     if not inc_path.is_file() or inc_path.read_text() != inc:
-        inc_path.write_text(inc)
+        _replace_with(inc_path, inc.encode())
     sections = section_map(board_path, out_dir)
     res = _assemble(out_dir, sections)
     check_fits(res.image, board_path)
     stem = out_path.with_suffix("")
-    Path(str(stem) + ".lst").write_text(res.listing)
-    Path(str(stem) + ".map").write_text(res.map)
-    tmp = out_path.with_name(out_path.name + ".tmp")
-    write_coff(res.image, tmp)
-    os.replace(tmp, out_path)
-    stamp.write_text(board_id)
+    _replace_with(Path(str(stem) + ".lst"), res.listing.encode())
+    _replace_with(Path(str(stem) + ".map"), res.map.encode())
+    from emulator.coff import coff_bytes  # noqa: PLC0415
+    _replace_with(out_path, coff_bytes(res.image))
+    _replace_with(stamp, board_id.encode())
     return out_path
+
+
+def _replace_with(path: Path, data: bytes) -> None:
+    """Write `data` to a temporary file of its own beside `path` and rename it over `path`: a
+    reader (another build, another test process) sees the old file or the new, never a part."""
+    import tempfile  # noqa: PLC0415
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.chmod(name, 0o644)
+        os.replace(name, path)
+    except BaseException:
+        try:
+            os.unlink(name)
+        except OSError:
+            pass
+        raise
 
 
 def check_fits(image, board=None) -> None:

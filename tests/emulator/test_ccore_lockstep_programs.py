@@ -1,0 +1,81 @@
+"""The compiled core in lockstep with the Python core on real programs: the bench kernels stepped
+one instruction at a time (registers, PC, cycles, instructions and the timing model's causes
+after every step, untimed, timed, and timed from external memory with wait states), and the
+project's firmware on the board against the robot trace, compared tick by tick for 10 s (every
+register, the cycle and instruction counts, the RAM the firmware uses, the bytes at the host)."""
+import pytest
+
+from emulator import bench, ccore
+from emulator.bus import RAM0_START, RAM1_START
+
+pytestmark = pytest.mark.skipif(ccore.extension() is None,
+                                reason=f"compiled core: {ccore.unavailable_reason()}")
+
+
+def _state(cpu):
+    return (list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions, bool(cpu.idle))
+
+
+def _kernel(kind, timing, waits, core, n):
+    cpu = bench._machine(bench.INT_LOOP if kind == "int" else bench.FLOAT_LOOP, timing, waits,
+                         core)
+    if kind == "int":
+        cpu.set_reg("ar1", n)
+        cpu.set_reg("ar0", RAM0_START)
+        cpu.set_reg("ar2", RAM1_START)
+    else:
+        cpu.set_reg("rc", n)
+        cpu.set_reg("ar4", RAM0_START)
+        cpu.set_reg("ar5", RAM1_START)
+        for k in range(4):
+            cpu.bus.poke(RAM0_START + k, 0x00400000)
+            cpu.bus.poke(RAM1_START + k, 0xFF000000)
+    return cpu
+
+
+@pytest.mark.parametrize("kind", ["int", "float"])
+@pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
+def test_bench_kernels_step_by_step(kind, timing, waits):
+    py = _kernel(kind, timing, waits, "python", 300)
+    c = _kernel(kind, timing, waits, "c", 300)
+    steps = 0
+    while True:
+        rp, rc = py.step(), c.step()
+        assert rp == rc, steps
+        assert _state(py) == _state(c), f"step {steps} pc 0x{py.pc:06x}"
+        if timing and rp is None and not py.idle:
+            assert py.last_causes == c.last_causes, steps
+        steps += 1
+        if rp is not None or py.idle:
+            break
+        assert steps < 20_000
+    assert steps > 1000                           # the loop ran (its exit is IDLE)
+    assert rp == "idle" or (py.idle and c.idle), rp
+
+
+def test_firmware_on_the_board_tick_by_tick():
+    from emulator.image import load_image
+    from firmware.build import build
+    from peripherals.board import Board
+    from peripherals.boardspec import DEFAULT_BOARD, load_board
+    from traces import DEFAULT_TRACE
+    spec = load_board(DEFAULT_BOARD)
+    image = load_image(str(build()))
+    boards = [Board(spec, trace=DEFAULT_TRACE, core=core) for core in ("python", "c")]
+    for b in boards:
+        b.load(image)
+    ram = range(RAM0_START, RAM0_START + 0x800)
+    ticks = 1000                                      # 10 s
+    for k in range(1, ticks + 1):
+        t = k * 0.01
+        for b in boards:
+            b.run(t, collect=False)
+        p, c = (b.cpu for b in boards)
+        assert _state(p) == _state(c), f"at {t:.2f} s"
+        if k % 100 == 0:
+            assert [boards[0].bus.peek(a) for a in ram] == [boards[1].bus.peek(a) for a in ram], t
+    assert boards[0].cpu.instructions > 1_000_000
+    rp, rc = (b.result(ticks * 0.01) for b in boards)
+    assert len(rp.serial["uart1"]) >= 19 * 38 * 10         # 20 frames of 38 bytes a second
+    assert rp.serial == rc.serial
+    assert rp.leds == rc.leds and rp.violations == rc.violations == []

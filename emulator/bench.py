@@ -4,7 +4,7 @@ Two loops, assembled with the project's assembler and run on the bare machine (f
   int   an integer / address-register loop: load, add, logical op, store with AR post-modify,
         DB loop counter (standard branch)
   float a float multiply-accumulate: MPYF3 || ADDF3 with two indirect operands under RPTS/RPTB
-Each loop runs without a timing model (base cycles) and with one (issue 4: the bare runner's
+Each loop runs without a timing model (base cycles) and with one (the bare runner's
 default ideal flat memory, code there, data in internal RAM blocks 0 and 1), and "timed ext2"
 runs the integer loop from external memory with 2 wait states (every instruction timed by the
 model).  Each figure is the median of --runs runs (default 5); instructions / host seconds.  The

@@ -1,4 +1,4 @@
-"""`python -m emulator run`: run the firmware on the board against a sensor trace (issue 8).
+"""`python -m emulator run`: run the firmware on the board against a sensor trace.
 
     python -m emulator run [--board FILE] [--image FILE | --firmware SRC.asm] [--trace FILE]
                            [--seconds S] [--clock MHZ] [--out DIR] [--budget-limit FRACTION]

@@ -3,7 +3,7 @@
 One 24-bit word address space (SPRU031 2.3: 16M 32-bit words).  A region is either plain memory
 (RAM, or ROM when `writable=False`) or a device object with `read(addr) -> int` and
 `write(addr, value)`.  Each region carries its wait states and a name for the timing model
-(issue 4) and for violation/trace messages.
+(the timing model) and for violation/trace messages.
 
 Speed (hot path): plain memory lives in 1024-word pages (Python lists).  `rpages[a >> 10]` /
 `wpages[a >> 10]` hold the page list when the whole page belongs to one plain RAM (or, for reads,
@@ -55,7 +55,7 @@ class Region:
     name: str
     device: object = None          # None for plain memory
     writable: bool = True          # plain memory only: False = ROM
-    wait_states: int = 0           # for the timing model (issue 4)
+    wait_states: int = 0           # for the timing model
     external: bool = True          # on the external bus (timing model); chip regions say False
     lazy: bool = False             # plain memory whose pages are allocated on first write
     info: dict = field(default_factory=dict)   # free-form settings for the timing model

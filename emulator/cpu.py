@@ -16,7 +16,7 @@ breakpoints) makes a handler "call for attention" (`_lim[0] = 0`), which drops t
 one-instruction-at-a-time path `_step()`.
 
 Cycle counting: without a timing model, the base cycles of the instruction table (`Form.cycles`).
-With `cpu.timing = TimingModel(...)` (issue 4, docs/timing.md) the CPU hands the model every
+With `cpu.timing = TimingModel(...)` (docs/timing.md) the CPU hands the model every
 instruction's accesses (its fetch with the region's wait states and external flag, the data reads
 and writes, none for the repeated fetches of RPTS) and charges what the model says.  Speed: the
 timed loop `_timed()` only calls the model for instructions that need it.  An instruction whose

@@ -21,7 +21,7 @@ reason and, for "illegal", its address, word and reason); otherwise a readable d
 --trace FILE writes one line per executed instruction: cycle, address, word, disassembly, the
 registers it changed and its cycles (interrupts taken are logged too).
 
-Timing (issue 4, docs/timing.md): cycles are the timing model's (pipeline conflicts, wait states,
+Timing (docs/timing.md): cycles are the timing model's (pipeline conflicts, wait states,
 cache) unless --no-timing (the table's base cycles).  The flat RAM is ideal memory (zero wait,
 conflict-free); --external puts it on the primary bus, --wait-states N gives it N RDY wait states
 (implies --external; the run starts with SWW = 00, see BARE_BUS_CONTROL).  --clock MHZ sets CLKIN
@@ -61,7 +61,7 @@ DEFAULT_MAX_CYCLES = 10_000_000
 DEFAULT_CLKIN_HZ = 33_333_333
 CLKIN_PER_CYCLE = 2            # SPRU031 / data sheet: H1 = CLKIN / 2
 BOARD_RUNNER = "emulator.board_run"
-#: bare runs charge the timing model's cycles (issue 4); --no-timing gives the table's base cycles
+#: bare runs charge the timing model's cycles; --no-timing gives the table's base cycles
 BARE_TIMING = True
 #: A bare run starts with SWW = 00 in the primary bus control register (wait states from the
 #: region's RDY alone), so `--wait-states N` is what each flat access takes.  Chosen: the chip's
@@ -163,7 +163,7 @@ def build_bare(clkin_hz: float = DEFAULT_CLKIN_HZ, mode: str = "microprocessor",
                unmapped: str = "error", timing: bool = False, external: bool = False,
                wait_states: int = 0, settings=None, core: str | None = None):
     """A bare machine: (bus, scheduler, cpu) with flat RAM around the chip's own regions.
-    `timing`: charge the timing model's cycles (issue 4) instead of the table's base cycles.
+    `timing`: charge the timing model's cycles instead of the table's base cycles.
     The flat RAM is ideal memory unless `external` (then on the primary bus with `wait_states`
     RDY wait states; see BARE_BUS_CONTROL).  `core`: emulator.core.resolve's choice."""
     from .core import make_cpu

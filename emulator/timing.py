@@ -1,4 +1,4 @@
-"""The C31 timing model (issue 4): pipeline conflicts, external-bus costs, wait states, the cache.
+"""The C31 timing model: pipeline conflicts, external-bus costs, wait states, the cache.
 
 The CPU executes an instruction and then asks this model what it cost:
 

@@ -301,7 +301,7 @@ class Board:
         else:
             self._map_open_bus(OpenBus(ctx, spec.undriven_bits))
         if timing:
-            # issue 4's model: pipeline conflicts, the regions' RDY wait states combined with the
+            # the timing model: pipeline conflicts, the regions' RDY wait states combined with the
             # firmware's SWW/WTCNT, the instruction cache (emulator/timing.py)
             self.cpu.timing = TimingModel(TimingSettings())
         if self.core == "c":

@@ -1,4 +1,4 @@
-"""Recorded sensor traces for the board (issue 6): the imu-trace v1 format (traces.format), the
+"""Recorded sensor traces for the board: the imu-trace v1 format (traces.format), the
 sensors' nominal constants (traces.sensors), a generator of the paper's experiments
 (traces.generate, `python -m traces generate ...`), and a shipped standard set.
 

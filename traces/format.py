@@ -1,4 +1,4 @@
-"""imu-trace v1: recorded sensor voltages over time (issue 6).
+"""imu-trace v1: recorded sensor voltages over time.
 
 A trace is a UTF-8 CSV file, optionally gzip-compressed:
 

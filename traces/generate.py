@@ -27,7 +27,7 @@ from .format import (ATTITUDE_COLUMNS, POSITION_COLUMNS, VELOCITY_COLUMNS, VOLT_
 from .rng import Rng
 from .sensor_model import SensorBlock, SensorSettings, UnitParameters
 
-DEFAULT_RATE_HZ = 1000.0     # issue 6: 1 kHz, so the multiplexed conversions see the signal
+DEFAULT_RATE_HZ = 1000.0     # 1 kHz, so the multiplexed conversions see the signal
 MIN_RATE_HZ = 100.0          # the format's lowest rate
 MAX_RATE_HZ = 1e6            # the `t` column has 1 microsecond resolution
 CHUNK_SAMPLES = 65536        # output samples per chunk (memory: a few MB)

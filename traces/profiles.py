@@ -1,4 +1,4 @@
-"""The paper's experiments as motion profiles (issue 6), built from exactly differentiable pieces.
+"""The paper's experiments as motion profiles, built from exactly differentiable pieces.
 
 Every profile starts with INITIAL_REST_S at rest (the firmware averages its gyro bias over the first
 4.5 s) and ends at rest.  The unit sits "level or slightly tilted": roll and pitch at rest are drawn
@@ -35,7 +35,7 @@ from .rng import Rng
 from .sensors import STANDARD_GRAVITY
 from .trajectory import Axis, PiecewisePoly, Trajectory, corner_cut
 
-#: Rest at the start of every profile (issue 6: at least 6 s; firmware calibrates over 4.5 s).
+#: Rest at the start of every profile (at least 6 s; firmware calibrates over 4.5 s).
 INITIAL_REST_S = 8.0
 #: Rest after the last motion when the length is not given.
 FINAL_REST_S = 8.0
@@ -69,16 +69,16 @@ IRREGULAR_RETURN_S = 1.5               # the final "put back" move
 IRREGULAR_MAX_RATE_DPS = 80.0          # motion is scaled down until inside these
 IRREGULAR_MAX_ACCEL_G = 1.0
 
-SHUTTLE_ACCEL_G = (0.1, 0.2)           # issue 6: about 0.1-0.2 g
+SHUTTLE_ACCEL_G = (0.1, 0.2)           # the paper's shuttle runs: about 0.1-0.2 g
 SHUTTLE_PULSE_S = (1.5, 2.5)           # CHOSEN: one acceleration or braking phase
 SHUTTLE_CRUISE_S = (2.0, 4.0)
 SHUTTLE_PAUSE_S = (0.5, 1.5)           # stop at the far end before reversing
 SHUTTLE_RAMP_S = 0.4                   # jerk-limited acceleration ramps (cubic smoothstep)
-SHUTTLE_REST_S = (5.0, 7.0)            # issue 6: rests of about 6 s
+SHUTTLE_REST_S = (5.0, 7.0)            # rests of about 6 s
 SHUTTLE_BOUTS = 4
 SHUTTLE_PITCH_DEG_PER_M_S2 = 0.3       # CHOSEN: nose up accelerating, down braking
-SHUTTLE_LONG_MOTION_S = 80.0           # issue 6: 80 s without rests
-SHUTTLE_BOUT_S = 15.0                  # issue 6: bouts of about 15 s
+SHUTTLE_LONG_MOTION_S = 80.0           # 80 s without rests
+SHUTTLE_BOUT_S = 15.0                  # bouts of about 15 s
 
 TURN_DEG = 90.0
 TURN_RATE_DPS = 30.0

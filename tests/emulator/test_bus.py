@@ -95,7 +95,7 @@ def test_write_invalidates_code_cache():
 
 
 def test_cpu_device_access_sees_current_cycle():
-    """sched.now is the cycle of the instruction doing the access (issue 5 devices rely on it)."""
+    """sched.now is the cycle of the instruction doing the access (the board's devices rely on it)."""
     from emulator.asm import assemble
     from emulator.run import load_into
     bus = Bus()

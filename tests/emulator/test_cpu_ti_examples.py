@@ -1,4 +1,4 @@
-"""Independent check of the CPU against TI's own worked examples (issue 3).
+"""Independent check of the CPU against TI's own worked examples.
 
 Every test here is one "Example" box of the TMS320C3x User's Guide (SPRU031, chapter 13 unless
 said otherwise): the "Before Instruction" column is loaded into the bare machine, the instruction

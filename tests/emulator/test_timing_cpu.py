@@ -1,4 +1,4 @@
-"""The timing model wired into the CPU (issue 4): programs run on a bare machine with
+"""The timing model wired into the CPU: programs run on a bare machine with
 `cpu.timing`, their cycle counts worked out by hand from the rules (docs/timing.md, SPRU031 8).
 
 Conventions as in test_timing_rules.py: "E at n" is the cycle in which an instruction's execute

@@ -1,7 +1,7 @@
 """The 10 ms budget: cycles from each timer 0 interrupt to the IDLE that ends the tick's work
 (the serial interrupts served meanwhile included), counted by whatever timing the CPU applies
-(its base cycles today; issue 4's timing model with the board's wait states once it is wired
-into the CPU).  Target (issue 7): the worst tick at most 50 % of the 10 ms at the board clock.
+(its base cycles today; the timing model with the board's wait states once it is wired
+into the CPU).  Target: the worst tick at most 50 % of the 10 ms at the board clock.
 
 Regular suite: the window from 4.4 s to 5.4 s of the robot trace (the end of calibration, 90
 ticks of the full algorithm, 18 frames).  FULL_TRACES=1: every standard trace from start to end.

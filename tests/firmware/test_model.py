@@ -402,7 +402,7 @@ def test_deterministic_frames():
 
 
 # ---------------------------------------------------------------------------------------------
-# issue 7's accuracy targets on the standard traces (checked on the firmware too; the firmware
+# the firmware's accuracy targets on the standard traces (checked on the firmware too; the firmware
 # follows this model).  They skip cleanly while the standard set is missing.
 # ---------------------------------------------------------------------------------------------
 _RUNS: dict = {}

@@ -1,4 +1,4 @@
-"""The board wired together (issue 5): small assembled programs on the paper's board.
+"""The board wired together: small assembled programs on the paper's board.
 
 Expected values are worked out by hand from the data sheets and the board file
 (peripherals/boards/imu1996.toml); none comes from running the board.  Board facts used:
@@ -220,7 +220,7 @@ def test_cli_echo_with_feed_file(tmp_path):
     assert board_main(args) == 0
     assert (out / "serial.bin").read_bytes() == b"12"
     rows = (out / "serial.csv").read_text().splitlines()
-    assert rows[0] == "t,uart,byte"                     # issue 8: t,uart,byte with uart 1 or 2
+    assert rows[0] == "t,uart,byte"                     # the run's serial.csv: t,uart,byte with uart 1 or 2
     assert [r.split(",")[1:] for r in rows[1:]] == [["1", "49"], ["1", "50"]]
     first = (out / "serial.csv").read_bytes()
     assert board_main(args) == 0

@@ -5,15 +5,25 @@ lower case; operands separated by `,`; a parallel pair on one line joined by ` |
 addresses and branch/call targets as `0x` hex (or a symbol where one is known); displacements and
 integer immediates in decimal; short floats in the shortest decimal that assembles back to the same
 bits.  An illegal word prints as `.word 0x...` with the reason as a comment.
+
+The command exits 0, or 2 with one line on stderr for bad arguments or a bad image (unreadable,
+malformed, or larger than emulator.image's read limits allow), the same status
+as `python -m emulator run`.  Symbol names and messages from the file are printed with control
+characters escaped.
 """
 from __future__ import annotations
 
 import argparse
 import sys
 
+from .asm.errors import printable
 from .asm.operands import Direct, Imm, Indirect, Reg
 from .decode import Decoded, ShortFloat, Target, decode
 from .isa import INDIRECT_MODES
+
+
+#: exit status for bad arguments and bad input files
+EXIT_ERROR = 2
 
 
 def fmt_short_float(bits: int) -> str:
@@ -111,27 +121,46 @@ def code_predicate(image, everything: bool):
     return lambda a: any(lo <= a < hi for lo, hi in spans)
 
 
+class _ArgError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):              # one line, status 2 (argparse would print usage too)
+        raise _ArgError(message)
+
+
+def _int(text: str) -> int:
+    return int(text, 0)
+
+
 def main(argv: list[str]) -> int:
     from .image import ImageError, load_image
-    p = argparse.ArgumentParser(prog="python -m emulator dis",
-                                description="Disassemble a C3x image (COFF, Intel HEX or raw binary)")
+    p = _Parser(prog="python -m emulator dis",
+                description="Disassemble a C3x image (COFF, Intel HEX or raw binary)")
     p.add_argument("image")
-    p.add_argument("--base", type=lambda s: int(s, 0), default=None,
+    p.add_argument("--base", type=_int, default=None,
                    help="word address of a raw binary's first word (default 0)")
-    p.add_argument("--start", type=lambda s: int(s, 0), default=None)
+    p.add_argument("--start", type=_int, default=None)
     p.add_argument("--count", type=int, default=None)
     p.add_argument("--format", choices=("coff", "hex", "bin"), default=None)
     p.add_argument("--all", action="store_true",
                    help="disassemble data sections too (default: code sections only)")
-    args = p.parse_args(argv)
+    try:
+        args = p.parse_args(argv)
+    except _ArgError as e:
+        print(f"error: dis: {e}", file=sys.stderr)
+        return EXIT_ERROR
+    except SystemExit as e:                # --help
+        return int(e.code or 0)
     try:
         image = load_image(args.image, fmt=args.format, base=args.base)
         words = image.words()
     except (ImageError, OSError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+        print(printable(f"error: {e}"), file=sys.stderr)
+        return EXIT_ERROR
     symbols = {a: image.symbol_at(a) for a in {s.value for s in image.symbols.values()}}
-    symbols = {a: n for a, n in symbols.items() if n}
+    symbols = {a: printable(n) for a, n in symbols.items() if n}
     has_code = any(s.name.startswith(".text") for s in image.sections) or image.entry is not None
     code = code_predicate(image, args.all or not has_code)
     for line in listing_lines(words, args.start, args.count, symbols, code):

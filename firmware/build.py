@@ -19,7 +19,9 @@ What it does:
    `build/imu.board` (the board file it was built for: another board also triggers a rebuild).
 
 Errors (a bad board file, an assembly error, a board the firmware cannot drive) raise BuildError
-with a message naming the file; the command line prints it and exits with status 1.
+with a message naming the file; the command line prints it and exits with status EXIT_ERROR
+(2, as `python -m emulator run` does for a bad input); so does an output path it cannot write
+(a directory, a read-only directory), with a message naming the path.
 """
 from __future__ import annotations
 
@@ -57,6 +59,8 @@ SENSORS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 SETTLE_TOLERANCE_LSB = 0.5
 #: extra instruction cycles added to every derived delay (our choice: a margin for rounding)
 DELAY_MARGIN_CYCLES = 2
+#: exit status of the command line for a build that fails (bad input, unwritable output)
+EXIT_ERROR = 2
 
 
 class BuildError(Exception):
@@ -270,10 +274,23 @@ def main(argv=None) -> int:
     b.add_argument("--board", help="board file (default: the paper's board)")
     b.add_argument("--force", action="store_true", help="rebuild even when up to date")
     args = p.parse_args(argv)
+    from emulator.asm.errors import printable  # noqa: PLC0415
+    out = Path(args.output) if args.output else BUILD_DIR / IMAGE_NAME
+    if out.is_dir():                     # checked first: nothing is written beside it
+        print(printable(f"firmware build: cannot write {out}: it is a directory"),
+              file=sys.stderr)
+        return EXIT_ERROR
     try:
         path = build(force=args.force or bool(args.output), board=args.board, out=args.output)
     except BuildError as e:
-        print(f"firmware build: {e}", file=sys.stderr)
-        return 1
+        for line in str(e).splitlines() or [""]:
+            print(printable(f"firmware build: {line}"), file=sys.stderr)
+        return EXIT_ERROR
+    except OSError as e:                 # the output (or its directory) cannot be written
+        what = e.strerror or str(e)
+        if e.filename and not Path(e.filename).name.startswith("."):   # not our temporary file
+            what = f"{e.filename}: {what}"
+        print(printable(f"firmware build: cannot write {out}: {what}"), file=sys.stderr)
+        return EXIT_ERROR
     print(path)
     return 0

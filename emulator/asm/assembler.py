@@ -12,15 +12,18 @@ refer forward.  `.set`/`.equ` symbols are evaluated when used, so they may refer
 Settings (documentation silent or unreachable; see the comment at each):
   DEFAULT_ALIGN_WORDS, ALIGN_FILL_WORD, STRING_PACKING, ENTRY_SYMBOLS, DOLLAR_IN_DATA,
   DP_PAGE_WORDS (the .bss/.usect blocking check).
+Limits (our choices, generous for any real program): MAX_IF_DEPTH, MAX_INCLUDE_DEPTH,
+MAX_SOURCE_BYTES; MAX_SECTION_WORDS is the C3x address space itself.
 """
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
 
-from emulator.image import ADDRESS_SPACE_WORDS, WORD_MASK, Image, Section, Symbol
+from emulator.bus import ADDRESS_MASK
+from emulator.image import ADDRESS_SPACE_WORDS, WORD_MASK, Image, Section, Symbol, ZeroWords
 
-from .errors import ExprError, StatementError
+from .errors import ExprError, StatementError, printable
 from .expr import IDENT_RE, NONLINEAR, Value, evaluate, parse_expr
 from .lexer import (find_parallel_bar, parse_string_literal, split_fields, split_operands,
                     strip_comment, substitute)
@@ -47,7 +50,16 @@ DOLLAR_IN_DATA = "statement"
 #: reaches DP << 16 | 16-bit offset (SPRU031 5.x), so a page is 64K words.  The assembler cannot
 #: move a block (placement comes later), so a crossing is reported as an error.
 DP_PAGE_WORDS = 1 << 16
+#: words one section (and all sections together) can hold: the 24-bit C3x address space.
+#: Sizes are checked against it before any word is allocated.
+MAX_SECTION_WORDS = ADDRESS_MASK + 1
+#: `.include`/`.copy` files open at once, the main source included (our choice)
 MAX_INCLUDE_DEPTH = 32
+#: `.if` blocks open at once (our choice: far beyond any real program)
+MAX_IF_DEPTH = 256
+#: the largest source file read (our choice: 64 MiB, far beyond any real source; it also keeps
+#: an endless input such as a device from being read without end)
+MAX_SOURCE_BYTES = 64 << 20
 
 _INT_DIRECTIVES = (".word", ".int", ".long")
 _FLOAT_DIRECTIVES = (".float", ".single")
@@ -160,6 +172,9 @@ class _Assembler:
         self.set_failed: dict[str, SrcLine] = {}
         self.blocked: list[tuple[SrcLine, str, str, int, int]] = []   # .bss/.usect with blocking
         self.entry = 0
+        self.total_words = 0                                 # all sections' sizes, summed
+        self.cond_excess = 0              # .if blocks open beyond MAX_IF_DEPTH (skipped whole)
+        self.cond_excess_line: SrcLine | None = None
         for name, value in (defines or {}).items():
             if not IDENT_RE.match(name) or name.lower() in REGISTERS:
                 self.error_at(None, f"bad symbol name '{name}' in defines")
@@ -171,10 +186,11 @@ class _Assembler:
 
     # -- errors ---------------------------------------------------------------------------------
     def error_at(self, line: SrcLine | None, msg: str) -> None:
+        msg = printable(msg)               # source text quoted in a message: escape controls
         if line is None:
             self.errors.append((-1, len(self.errors), f"<command line>: {msg}"))
         else:
-            self.errors.append((line.seq, len(self.errors), f"{line.where}: {msg}"))
+            self.errors.append((line.seq, len(self.errors), f"{printable(line.where)}: {msg}"))
 
     # -- symbols --------------------------------------------------------------------------------
     def location_value(self, section: str | None, offset: int, pass_no: int) -> Value:
@@ -248,8 +264,22 @@ class _Assembler:
                                  f"reserve space in it")
         return s
 
-    def emit(self, line: SrcLine, kind: str, size: int, args: list) -> Stmt:
+    def grow(self, s: SectState, size: int, what: str) -> None:
+        """Check that `size` more words fit section `s` and the address space; raises before
+        anything of that size is allocated.  The caller adds `size` to `s.size`."""
+        if s.size + size > MAX_SECTION_WORDS:
+            raise StatementError(f"{what} of {size} words would make section '{s.name}' "
+                                 f"{s.size + size} words; a section cannot exceed the 24-bit "
+                                 f"address space ({MAX_SECTION_WORDS} words)")
+        if self.total_words + size > MAX_SECTION_WORDS:
+            raise StatementError(f"{what} of {size} words would make all sections together "
+                                 f"{self.total_words + size} words; they cannot exceed the "
+                                 f"24-bit address space ({MAX_SECTION_WORDS} words)")
+        self.total_words += size
+
+    def emit(self, line: SrcLine, kind: str, size: int, args: list, what: str = "") -> Stmt:
         s = self.section(self.cur, False, line)
+        self.grow(s, size, what or "a statement")
         st = Stmt(line, kind, self.cur, s.size, size, args)
         s.size += size
         self.stmts.append(st)
@@ -283,6 +313,7 @@ class _Assembler:
     def read_text(self, text: str, filename: str) -> None:
         self.include_stack.append(filename)
         depth_at_entry = len(self.cond)
+        excess_at_entry = self.cond_excess
         try:
             for lineno, raw in enumerate(text.splitlines(), 1):
                 line = SrcLine(filename, lineno, raw, len(self.lines))
@@ -293,6 +324,10 @@ class _Assembler:
                     self.error_at(line, str(e))
         finally:
             # .if blocks opened in this file must close in it
+            if self.cond_excess > excess_at_entry:
+                self.error_at(self.cond_excess_line, "unterminated .if (no .endif before the "
+                                                     f"end of {filename})")
+                self.cond_excess = excess_at_entry
             while len(self.cond) > depth_at_entry:
                 c = self.cond.pop()
                 self.error_at(c["line"], "unterminated .if (no .endif before the end of "
@@ -300,12 +335,28 @@ class _Assembler:
             self.include_stack.pop()
 
     def active(self) -> bool:
-        return all(c["active"] for c in self.cond)
+        # each block's "active" already includes its parent's, so the innermost one decides
+        # (constant time per line: nesting depth does not make the source slower to read)
+        if self.cond_excess:
+            return False
+        return self.cond[-1]["active"] if self.cond else True
 
     def do_conditional(self, op: str, f, line: SrcLine) -> None:
         if f.label:                        # reported, but the conditional still counts
             self.error_at(line, f"a label is not allowed on '{op}'")
+        if self.cond_excess:
+            # inside a block opened past MAX_IF_DEPTH: only the nesting is followed
+            if op == ".if":
+                self.cond_excess += 1
+            elif op == ".endif":
+                self.cond_excess -= 1
+            return
         if op == ".if":
+            if len(self.cond) >= MAX_IF_DEPTH:
+                self.cond_excess = 1           # skipped up to its .endif; reported once
+                self.cond_excess_line = line
+                raise StatementError(f"'.if' nested deeper than {MAX_IF_DEPTH} (MAX_IF_DEPTH); "
+                                     f"this block is skipped up to its .endif")
             parent = self.active()
             entry = {"line": line, "parent": parent, "taken": False, "active": False,
                      "else": False}
@@ -460,6 +511,7 @@ class _Assembler:
             s = self.section(".bss", True, line)
             if len(args) == 3 and self.pass1_int(args[2], "'.bss' blocking flag"):
                 self.blocked.append((line, args[0], ".bss", s.size, size))
+            self.grow(s, size, "'.bss'")
             self.define_label(args[0], line, ".bss", s.size)
             self.note(line, "reserve", ".bss", s.size, size)
             s.size += size
@@ -491,17 +543,20 @@ class _Assembler:
             if not args_text:
                 raise StatementError("'.space' needs a size in words")
             n = self.pass1_int(args_text, "'.space' size")
-            self.emit(line, "space", n, [0])
+            self.emit(line, "space", n, [0], "'.space'")
         elif op == ".align":
             n = DEFAULT_ALIGN_WORDS
             if args_text:
                 n = self.pass1_int(args_text, "'.align' boundary", 1)
                 if n & (n - 1):
                     raise StatementError(f"'.align' boundary must be a power of 2, not {n}")
+                if n > MAX_SECTION_WORDS:
+                    raise StatementError(f"'.align' boundary {n} is larger than the 24-bit "
+                                         f"address space ({MAX_SECTION_WORDS} words)")
             s = self.section(self.cur, False, line)
             s.align = max(s.align, n)
             pad = -s.size % n
-            self.emit(line, "space", pad, [ALIGN_FILL_WORD])
+            self.emit(line, "space", pad, [ALIGN_FILL_WORD], "'.align' padding")
         elif op in (".global", ".def", ".ref", ".globl"):
             names = split_operands(args_text)
             if not names:
@@ -549,6 +604,7 @@ class _Assembler:
         s = self.section(sname, True, line)
         if len(args) == 3 and self.pass1_int(args[2], "'.usect' blocking flag"):
             self.blocked.append((line, f.label, sname, s.size, size))
+        self.grow(s, size, "'.usect'")
         self.define_label(f.label, line, sname, s.size)
         self.note(line, "reserve", sname, s.size, size)
         s.size += size
@@ -584,7 +640,8 @@ class _Assembler:
         if norm in (os.path.normpath(p) for p in self.include_stack):
             raise StatementError(f"'{name}' includes itself")
         if len(self.include_stack) >= MAX_INCLUDE_DEPTH:
-            raise StatementError(f"includes nested deeper than {MAX_INCLUDE_DEPTH}")
+            raise StatementError(f"'{op}' of '{name}': files nested deeper than "
+                                 f"{MAX_INCLUDE_DEPTH} (MAX_INCLUDE_DEPTH)")
         text, err = read_source(path)
         if err:
             raise StatementError(err)
@@ -804,12 +861,16 @@ def pack_string(data: list[int]) -> list[int]:
 
 
 def read_source(path: str) -> tuple[str, str | None]:
-    """(text, None) or ("", error message).  UTF-8, falling back to Latin-1 (old sources)."""
+    """(text, None) or ("", error message).  UTF-8, falling back to Latin-1 (old sources).
+    At most MAX_SOURCE_BYTES are read: a larger file (or an endless one) is an error."""
     try:
         with open(path, "rb") as fh:
-            raw = fh.read()
+            raw = fh.read(MAX_SOURCE_BYTES + 1)
     except OSError as e:
         return "", f"cannot read '{path}': {e.strerror or e}"
+    if len(raw) > MAX_SOURCE_BYTES:
+        return "", (f"'{path}' is too large: an assembler source is at most "
+                    f"{MAX_SOURCE_BYTES >> 20} MiB (MAX_SOURCE_BYTES)")
     try:
         return raw.decode("utf-8"), None
     except UnicodeDecodeError:
@@ -865,7 +926,7 @@ def assemble_file(path, *, sections: dict[str, int] | None = None, include_dirs=
     path = os.fspath(path)
     text, err = read_source(path)
     if err:
-        return AsmResult(None, "", "", [f"{path}:0: {err}"])
+        return AsmResult(None, "", "", [printable(f"{path}:0: {err}")])
     return assemble(text, path, sections=sections, include_dirs=include_dirs, defines=defines)
 
 
@@ -880,5 +941,6 @@ def build_image(asm: _Assembler) -> Image:
     secs = []
     for s in sorted(asm.sects.values(), key=lambda s: (s.base, s.order)):
         if s.size or s.name in with_symbols:      # an empty section only when a label is in it
-            secs.append(Section(s.name, s.base, [0] * s.size if s.bss else words[s.name], s.bss))
+            secs.append(Section(s.name, s.base, ZeroWords(s.size) if s.bss else words[s.name],
+                                s.bss))
     return Image(secs, symbols, asm.pick_entry(), asm.filename)

@@ -1,7 +1,10 @@
 """`python -m emulator asm SOURCE.asm -o OUT [options]`: the assembler's command line.
 
-Exit status: 0 on success; 1 when the source has errors (each printed to stderr as
-`file:line: message`) or an output file cannot be written; 2 for bad command line arguments.
+Exit status: 0 on success; 2 for bad command line arguments, a source that cannot be read (or
+is larger than MAX_SOURCE_BYTES), a source with errors (each printed to stderr as
+`file:line: message`, then a one-line summary) or an output file that cannot be written (the
+same status as `python -m emulator run` gives a bad input).  Messages quote source text with
+control characters escaped (`errors.printable`), so they are safe to show on a terminal.
 The listing and map are written when asked for, even when the source has errors (they show how
 far the assembler got); the image only when there are none.
 """
@@ -10,10 +13,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .errors import AsmError
+from .errors import AsmError, printable
 from .expr import IDENT_RE, parse_int_literal
 
 FORMATS = ("coff", "bin", "hex")
+#: exit status for every failure (bad arguments, bad input, an output that cannot be written)
+EXIT_ERROR = 2
 
 
 class _Parser(argparse.ArgumentParser):
@@ -76,9 +81,16 @@ def _defines(items: list[str]) -> dict[str, int]:
 def _write_text(path: str, text: str) -> None:
     try:
         with open(path, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
+            if fh.isatty():                # shown on a terminal: escape the source's controls
+                text = "\n".join(printable(ln) for ln in text.split("\n"))
+            fh.write(text)                 # a file: the source text exactly as written
     except OSError as e:
         raise AsmError(f"{path}: cannot write file: {e.strerror or e}") from None
+
+
+def _report(message) -> int:
+    print(printable(str(message)), file=sys.stderr)
+    return EXIT_ERROR
 
 
 def main(argv: list[str]) -> int:
@@ -91,12 +103,15 @@ def main(argv: list[str]) -> int:
         placements = _placements(args.section)
         defines = _defines(args.defines)
     except AsmError as e:
-        print(e, file=sys.stderr)
-        return 2
+        return _report(e)
     except SystemExit as e:                 # --help
         return int(e.code or 0)
-    result = assemble_file(args.source, sections=placements, include_dirs=args.include_dirs,
-                           defines=defines)
+    try:
+        result = assemble_file(args.source, sections=placements, include_dirs=args.include_dirs,
+                               defines=defines)
+    except (MemoryError, RecursionError) as e:     # a guard: the limits should prevent these
+        return _report(f"{args.source}: too large or too deeply nested to assemble "
+                       f"({type(e).__name__})")
     try:
         if args.listing and result.listing:
             _write_text(args.listing, result.listing)
@@ -104,17 +119,14 @@ def main(argv: list[str]) -> int:
             _write_text(args.map, result.map)
         if result.errors:
             for e in result.errors:
-                print(e, file=sys.stderr)
+                print(printable(e), file=sys.stderr)
             n = len(result.errors)
-            print(f"{args.source}: {n} error{'s' if n != 1 else ''}, no output written",
-                  file=sys.stderr)
-            return 1
+            return _report(f"{args.source}: {n} error{'s' if n != 1 else ''}, no output written")
         writer = {"coff": write_coff, "bin": write_bin, "hex": write_hex}[args.format]
         try:
             writer(result.image, args.output)
         except ImageError as e:
             raise AsmError(str(e)) from None
     except AsmError as e:
-        print(e, file=sys.stderr)
-        return 1
+        return _report(e)
     return 0

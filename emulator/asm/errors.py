@@ -24,3 +24,24 @@ class ExprError(StatementError):
 
 class OperandError(StatementError):
     """Operand text that is not a register, indirect, direct or immediate operand."""
+
+
+#: characters shown as they are in a message: tab is harmless on a terminal (our choice)
+_KEPT_CONTROLS = frozenset("\t")
+
+
+def printable(text: str) -> str:
+    """`text` with every control or format character (C0/C1 controls such as ESC, DEL, bidi
+    overrides, line separators) replaced by its repr-style escape (`\\x1b`, `\\u202e`), so a
+    message quoting source text cannot drive the terminal it is printed on."""
+    import unicodedata  # noqa: PLC0415
+    if text.isprintable():
+        return text
+    out = []
+    for c in text:
+        if c in _KEPT_CONTROLS or c == " " or unicodedata.category(c) not in ("Cc", "Cf", "Zl",
+                                                                              "Zp", "Cs"):
+            out.append(c)
+        else:
+            out.append(repr(c)[1:-1])
+    return "".join(out)

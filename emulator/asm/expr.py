@@ -28,6 +28,10 @@ NONLINEAR = "<nonlinear>"     # reloc marker: depends on section addresses, not 
 
 # the largest shift count accepted (a guard against absurd values, far above any 32-bit use)
 MAX_SHIFT = 1024
+#: parentheses and unary operators nested in one expression, and operators in one expression
+#: (our choices, far beyond real expressions; they bound the parser's and evaluator's recursion)
+MAX_EXPR_NESTING = 32
+MAX_EXPR_OPERATORS = 256
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +166,17 @@ class _Parser:
         self.text = text
         self.toks = tokenize(text)
         self.i = 0
+        self.depth = 0
+        ops = sum(1 for kind, val in self.toks if kind == "op" and val not in ("(", ")"))
+        if ops > MAX_EXPR_OPERATORS:
+            raise ExprError(f"expression has {ops} operators; at most {MAX_EXPR_OPERATORS} "
+                            f"(MAX_EXPR_OPERATORS)")
+
+    def nest(self):
+        self.depth += 1
+        if self.depth > MAX_EXPR_NESTING:
+            raise ExprError(f"expression nested deeper than {MAX_EXPR_NESTING} "
+                            f"(MAX_EXPR_NESTING)")
 
     def peek(self):
         return self.toks[self.i] if self.i < len(self.toks) else (None, None)
@@ -197,7 +212,10 @@ class _Parser:
         kind, val = self.peek()
         if kind == "op" and val in ("+", "-", "~", "!"):
             self.take()
-            return ("un", val, self.unary())
+            self.nest()
+            node = ("un", val, self.unary())
+            self.depth -= 1
+            return node
         return self.primary()
 
     def primary(self):
@@ -211,7 +229,9 @@ class _Parser:
                 return ("dollar",)
             return ("sym", val)
         if kind == "op" and val == "(":
+            self.nest()
             node = self.binary(0)
+            self.depth -= 1
             k2, v2 = self.take()
             if (k2, v2) != ("op", ")"):
                 raise ExprError(f"missing ')' in expression '{self.text.strip()}'")
@@ -260,6 +280,14 @@ def _reloc_bin(op: str, a: Value, b: Value) -> str | None:
 
 def evaluate(node, env: Env) -> Value:
     """Evaluate an AST; raises ExprError."""
+    try:
+        return _evaluate(node, env)
+    except RecursionError:              # symbols defined through a very long chain of others
+        raise ExprError("expression (or the chain of symbols it uses) nested too deeply") \
+            from None
+
+
+def _evaluate(node, env: Env) -> Value:
     kind = node[0]
     if kind == "num":
         return Value(node[1])
@@ -269,7 +297,7 @@ def evaluate(node, env: Env) -> Value:
         return env.dollar()
     if kind == "un":
         op = node[1]
-        a = evaluate(node[2], env)
+        a = _evaluate(node[2], env)
         x = a.num
         if op == "+":
             r = x
@@ -282,8 +310,8 @@ def evaluate(node, env: Env) -> Value:
         return Value(r, _reloc_un(op, a))
     # binary
     op = node[1]
-    a = evaluate(node[2], env)
-    b = evaluate(node[3], env)
+    a = _evaluate(node[2], env)
+    b = _evaluate(node[3], env)
     x, y = a.num, b.num
     flt = isinstance(x, float) or isinstance(y, float)
     if op in ("==", "!=", "<", "<=", ">", ">="):

@@ -153,7 +153,7 @@ def test_listing_and_map_written_even_with_errors(tmp_path, capsys):
     src = tmp_path / "bad.asm"
     src.write_text("\tnop\n\tfoo\n\tbr nowhere\n")
     lst, mp, out = tmp_path / "bad.lst", tmp_path / "bad.map", tmp_path / "bad.out"
-    assert main([str(src), "-o", str(out), "--listing", str(lst), "--map", str(mp)]) == 1
+    assert main([str(src), "-o", str(out), "--listing", str(lst), "--map", str(mp)]) == 2
     err = capsys.readouterr().err.splitlines()
     assert err == [f"{src}:2: unknown mnemonic 'foo'", f"{src}:3: undefined symbol 'nowhere'",
                    f"{src}: 2 errors, no output written"]
@@ -177,14 +177,14 @@ def test_bad_arguments(args, message, capsys):
 
 
 def test_missing_source_file(tmp_path, capsys):
-    assert main([str(tmp_path / "no.asm"), "-o", str(tmp_path / "o")]) == 1
+    assert main([str(tmp_path / "no.asm"), "-o", str(tmp_path / "o")]) == 2
     assert "cannot read" in capsys.readouterr().err
 
 
 def test_unwritable_output(tmp_path, capsys):
     src = tmp_path / "a.asm"
     src.write_text("\tnop\n")
-    assert main([str(src), "-o", str(tmp_path / "no" / "dir" / "o.out")]) == 1
+    assert main([str(src), "-o", str(tmp_path / "no" / "dir" / "o.out")]) == 2
     assert "cannot write" in capsys.readouterr().err
 
 
@@ -212,6 +212,6 @@ def test_python_dash_m_entry(tmp_path):
     p = subprocess.run([sys.executable, "-m", "emulator", "asm", str(src), "-o",
                         str(tmp_path / "a.out")], capture_output=True, text=True,
                        cwd=Path(__file__).resolve().parents[2])
-    assert p.returncode == 1
+    assert p.returncode == 2
     assert p.stderr.startswith(f"{src}:2: unknown mnemonic 'foo'")
     assert "Traceback" not in p.stderr

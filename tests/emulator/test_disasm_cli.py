@@ -58,5 +58,5 @@ def test_dis_missing_file_is_a_clean_error():
 
 def test_dis_relocatable_object_is_refused_cleanly():
     p = run("dis", str(COFF / "sample.o"))
-    assert p.returncode == 1
+    assert p.returncode == 2
     assert "sample.o" in p.stderr and "unrelocated" in p.stderr and "Traceback" not in p.stderr

@@ -121,5 +121,5 @@ def test_cli_builds_and_reports_errors(tmp_path):
     p = subprocess.run([sys.executable, "-m", "firmware", "build", "-o", str(out), "--board",
                         str(tmp_path / "missing.toml")], cwd=ROOT, capture_output=True,
                        text=True, env=env)
-    assert p.returncode == 1
+    assert p.returncode == 2
     assert "missing.toml" in p.stderr and "Traceback" not in p.stderr

@@ -22,7 +22,8 @@ bfd/coff-tic4x.c); every header field is little-endian (the "DOS tools" byte ord
 
 What the reader keeps (choices where the format leaves room):
   * Sections: all, in header order, at their physical (load) address s_paddr.  STYP_BSS or
-    STYP_NOLOAD sections, and sections without raw data, become bss sections (size only).  Sections
+    STYP_NOLOAD sections, and sections without raw data, become bss sections (size only: a ZeroWords,
+    no memory per word).  Sections
     that occupy no target memory (STYP_DSECT, STYP_COPY, STYP_INFO: NOT_ALLOCATED_FLAGS) are left
     out.
   * Symbols: storage classes in LABEL_CLASSES that are defined (scnum > 0: a label in that
@@ -30,7 +31,9 @@ What the reader keeps (choices where the format leaves room):
     other debug entries, section symbols (C_STAT named like their own section), undefined and
     common symbols (scnum 0, no address yet).  Globals are C_EXT / C_EXTDEF / C_EXTLAB.  When a
     name occurs twice, a global definition wins over a static one, otherwise the first one stays.
-  * Entry: the optional header's entry field; None when there is no optional header.
+  * Entry: the optional header's entry field; None when there is no optional header.  In a linked
+    file it must lie in a loaded section, and no two loaded sections may share a word address
+    (checked before any raw data is unpacked); ImageError otherwise.
   * An object file (no F_EXEC flag) loads with Image.relocatable = True: sections at the addresses
     its headers give (0 for assembler output) and the raw, unrelocated words.
   * Big-endian headers (TI's SPARC/HP-UX tools) are not supported: a clear ImageError says so.
@@ -43,7 +46,8 @@ from __future__ import annotations
 import struct
 
 from .image import (ADDRESS_SPACE_WORDS, WORD_MASK, Image, ImageError, Section, Symbol,
-                    check_image, write_file_bytes)
+                    ZeroWords, check_image, check_loaded, find_overlap, overlap_error,
+                    write_file_bytes)
 
 # -- format constants (binutils include/coff/ti.h, coff/tic4x.h; SPRAAO8 tables 1-7) -----------
 TARGET_ID_C3X_C4X = 0x0093          # tic4x.h TIC4X_TARGET_ID; also the COFF0 f_magic
@@ -209,6 +213,7 @@ def read_coff(data: bytes, path: str) -> Image:
 
     sections: list[Section | None] = []          # by section number - 1; None = left out
     names: list[str] = []
+    loads = []                                   # (index, paddr, size, scnptr, label, offset)
     for i, (off, paddr, size, scnptr, relptr, lnnoptr, nreloc, nlnno, sflags) in \
             enumerate(headers):
         raw_name = data[off:off + SYMNMLEN]
@@ -232,12 +237,30 @@ def read_coff(data: bytes, path: str) -> Image:
                            f"24-bit C3x address space", off + 8)
         if sflags & NOT_LOADED_FLAGS or scnptr == 0 or size == 0:
             is_bss = bool(sflags & NOT_LOADED_FLAGS) or size > 0
-            sections.append(Section(name, paddr, [0] * size, bss=is_bss))
+            # no raw data: the size alone (ZeroWords takes no memory however large)
+            sections.append(Section(name, paddr, ZeroWords(size) if is_bss else [], bss=is_bss))
             continue
         if scnptr + 4 * size > len(data):
             raise rd.error(f"{label}: raw data of {size} words ({4 * size} bytes) at offset "
                            f"{scnptr} runs past the end of the file ({len(data)} bytes)", off + 20)
-        sections.append(Section(name, paddr, list(struct.unpack_from(f"<{size}I", data, scnptr))))
+        loads.append((len(sections), paddr, size, scnptr, label, off))
+        sections.append(Section(name, paddr, []))          # words filled in below
+
+    # Loaded sections are checked before their words are unpacked: several headers may point at
+    # the same raw data, and each copy would cost memory.
+    if fflags & F_EXEC:
+        found = find_overlap((paddr, size, label) for _, paddr, size, _, label, _ in loads)
+        if found:
+            header_at = {label: off for *_, label, off in loads}
+            raise overlap_error(found, path, header_at[found[1]])
+    else:
+        total = sum(size for _, _, size, *_ in loads)
+        if total > ADDRESS_SPACE_WORDS:
+            raise rd.error(f"the sections of this object file hold {total} words in all, more "
+                           f"than the {ADDRESS_SPACE_WORDS} of the 24-bit C3x address space "
+                           f"they would be linked into", filhsz)
+    for index, _paddr, size, scnptr, _label, _off in loads:
+        sections[index].words = list(struct.unpack_from(f"<{size}I", data, scnptr))
 
     # symbols
     symbols: dict[str, Symbol] = {}
@@ -275,8 +298,10 @@ def read_coff(data: bytes, path: str) -> Image:
         if old is None or (sym.is_global and not old.is_global):
             symbols[name] = sym
 
-    return Image([s for s in sections if s is not None], symbols, entry, path,
-                 relocatable=not fflags & F_EXEC)
+    image = Image([s for s in sections if s is not None], symbols, entry, path,
+                  relocatable=not fflags & F_EXEC)
+    check_loaded(image, entry_offset=filhsz + 16)          # optional header field 6: entry
+    return image
 
 
 # -- writer -------------------------------------------------------------------------------------

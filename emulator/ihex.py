@@ -22,12 +22,12 @@ blank lines;
 it rejects, with file:line messages: lines not starting with ':', odd or non-hex digits, a length
 byte that disagrees with the line, a bad checksum, record types 03 (8086 start segment address)
 and above 05, a malformed 01/02/04/05 record, a second start address, anything but blank lines
-after the EOF record, a missing EOF record, the same byte given two different values, and a word
-with only some of its 4 bytes present.
+after the EOF record, a missing EOF record, the same byte given two different values, a word
+with only some of its 4 bytes present, and a start address outside every run of data words.
 """
 from __future__ import annotations
 
-from .image import (ADDRESS_SPACE_WORDS, Image, ImageError, Section, check_image,
+from .image import (ADDRESS_SPACE_WORDS, Image, ImageError, Section, check_image, check_loaded,
                     write_file_bytes)
 
 # Intel "Hexadecimal Object File Format Specification" rev. A (1988): record types
@@ -93,6 +93,7 @@ def read_hex(data: bytes, path: str) -> Image:
     byte_lines: dict[int, int] = {}
     base = 0
     entry = None
+    entry_line = None
     seen_eof = False
     last_line = 1
     for lineno, raw in enumerate(data.split(b"\n"), 1):
@@ -152,6 +153,7 @@ def read_hex(data: bytes, path: str) -> Image:
             if entry is not None:
                 raise err("a second start address record", lineno)
             entry = int.from_bytes(payload, "big")
+            entry_line = lineno
             if entry >= ADDRESS_SPACE_WORDS:
                 raise err(f"entry word address 0x{entry:X} is outside the 24-bit C3x address "
                           f"space (type 05 carries a word address)", lineno)
@@ -184,4 +186,6 @@ def read_hex(data: bytes, path: str) -> Image:
             sections[-1].words.append(words[w])
         else:
             sections.append(Section(f".hex{len(sections)}", w, [words[w]]))
-    return Image(sections, {}, entry, path)
+    image = Image(sections, {}, entry, path)
+    check_loaded(image, entry_line=entry_line)
+    return image

@@ -21,8 +21,11 @@ the C31 data sheet memory map: 0x000000-0xFFFFFF, 16M words), which every loader
 """
 from __future__ import annotations
 
+import itertools
 import os
+import stat
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from .bus import ADDRESS_MASK
@@ -33,6 +36,16 @@ WORD_MASK = 0xFFFFFFFF
 
 #: load_image(fmt=...) values
 FORMATS = ("coff", "hex", "bin")
+
+#: raw data of the largest legal image: every word of the 24-bit space, 4 bytes each (64 MiB)
+MAX_RAW_DATA_BYTES = ADDRESS_SPACE_WORDS * 4
+#: COFF and raw binary files are read up to this: all raw data plus a chosen 16 MiB allowance for
+#: headers, relocation and line-number entries and the symbol and string tables
+MAX_BINARY_FILE_BYTES = MAX_RAW_DATA_BYTES + (16 << 20)
+#: Intel HEX text is read up to this: write_hex's 16-byte records take 44 characters (45 with CRLF)
+#: per 16 data bytes, under 3 per byte, plus the same allowance
+MAX_HEX_FILE_BYTES = 3 * MAX_RAW_DATA_BYTES + (16 << 20)
+_READ_CHUNK = 1 << 20
 
 #: Raw binaries carry no address; this one applies when the caller gives none (documented choice:
 #: the C31 reset vector is word 0 in microprocessor mode, so 0 is the natural default).
@@ -57,12 +70,69 @@ class ImageError(Exception):
         super().__init__(where + message)
 
 
+class ZeroWords(Sequence):
+    """The words of an uninitialised (bss) section: `size` zeros that cost no memory.  A word
+    written with `zw[i] = v` is kept on its own; the length is fixed."""
+
+    __slots__ = ("_size", "_set")
+
+    def __init__(self, size: int):
+        if not isinstance(size, int) or size < 0:
+            raise ValueError(f"section size must be a non-negative integer, got {size!r}")
+        self._size = size
+        self._set: dict[int, int] = {}
+
+    def __len__(self) -> int:
+        return self._size
+
+    def _index(self, i) -> int:
+        i = i.__index__()
+        if i < 0:
+            i += self._size
+        if not 0 <= i < self._size:
+            raise IndexError("section word index out of range")
+        return i
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self._set.get(k, 0) for k in range(self._size)[i]]
+        return self._set.get(self._index(i), 0)
+
+    def __setitem__(self, i, value) -> None:
+        self._set[self._index(i)] = value
+
+    def __iter__(self):
+        if not self._set:
+            return itertools.repeat(0, self._size)
+        return (self._set.get(k, 0) for k in range(self._size))
+
+    def __contains__(self, value) -> bool:
+        return (value == 0 and len(self._set) < self._size) or value in self._set.values()
+
+    def __eq__(self, other):
+        if isinstance(other, ZeroWords):
+            return self._size == other._size and (
+                {k: v for k, v in self._set.items() if v} ==
+                {k: v for k, v in other._set.items() if v})
+        if isinstance(other, (list, tuple)):
+            return len(other) == self._size and all(a == b for a, b in zip(self, other))
+        return NotImplemented
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"ZeroWords({self._size})" if not self._set else \
+            f"ZeroWords({self._size}, written={self._set!r})"
+
+
 @dataclass
 class Section:
     name: str
     address: int                 # load address, in words
-    words: list[int]             # 32-bit words
-    bss: bool = False            # no load data: len(words) is the size and every word is zero
+    words: list[int] | ZeroWords  # 32-bit words
+    #: no load data: len(words) is the size and every word is zero (readers give a ZeroWords,
+    #: which takes no memory however large the section)
+    bss: bool = False
 
 
 @dataclass
@@ -146,6 +216,44 @@ def check_image(image: Image, what: str) -> None:
                                      f"32-bit unsigned value", image.source)
 
 
+def find_overlap(spans) -> tuple | None:
+    """spans: (address, size, label) of loaded sections.  The first two that share a word address
+    in address order, as (label_a, label_b, first, last) with the shared words first..last, or
+    None."""
+    best = None                                 # the span reaching furthest so far
+    for addr, size, label in sorted((s for s in spans if s[1] > 0), key=lambda s: s[0]):
+        if best is not None and addr < best[0] + best[1]:
+            return best[2], label, addr, min(addr + size, best[0] + best[1]) - 1
+        if best is None or addr + size > best[0] + best[1]:
+            best = (addr, size, label)
+    return None
+
+
+def overlap_error(found: tuple, path: str, offset: int | None = None) -> ImageError:
+    a, b, first, last = found
+    return ImageError(f"{b} overlaps {a} at word addresses 0x{first:06X}-0x{last:06X}: two "
+                      f"loaded sections cannot share memory", path, offset)
+
+
+def check_loaded(image: Image, entry_offset: int | None = None,
+                 entry_line: int | None = None) -> None:
+    """What every reader checks of a linked (not relocatable) image: no two loaded sections share
+    a word address, and an entry point, when the file gives one, lies in a loaded section.
+    `entry_offset` / `entry_line` locate the entry field in the file for the message."""
+    if image.relocatable:
+        return          # unlinked object file: every section starts at 0 and nothing is placed
+    secs = image.loaded_sections()
+    found = find_overlap((s.address, len(s.words), f"section {s.name}") for s in secs)
+    if found:
+        raise overlap_error(found, image.source)
+    e = image.entry
+    if e is not None and not any(s.address <= e < s.address + len(s.words) for s in secs):
+        have = ", ".join(f"{s.name} 0x{s.address:06X}-0x{s.address + len(s.words) - 1:06X}"
+                         for s in sorted(secs, key=lambda s: s.address)) or "none"
+        raise ImageError(f"entry point 0x{e:06X} is outside every loaded section (loaded: "
+                         f"{have})", image.source, entry_offset, entry_line)
+
+
 def _check_path_arg(path) -> str:
     try:
         return os.fspath(path)
@@ -153,11 +261,43 @@ def _check_path_arg(path) -> str:
         raise ImageError(f"not a file path: {path!r}") from None
 
 
-def read_file_bytes(path) -> bytes:
+def _too_large(path: str, limit: int) -> ImageError:
+    return ImageError(f"larger than {limit} bytes: not an image", path)
+
+
+def _read_upto(f, limit: int, buf: bytearray) -> bool:
+    """Append f's bytes to buf until its end or until buf holds more than `limit` bytes (an
+    endless device such as /dev/zero stops there); True when the whole file fit."""
+    while len(buf) <= limit:
+        chunk = f.read(min(_READ_CHUNK, limit + 1 - len(buf)))
+        if not chunk:
+            return True
+        buf += chunk
+    return False
+
+
+def _check_size(f, path: str, limit: int) -> None:
+    st = os.fstat(f.fileno())
+    if stat.S_ISREG(st.st_mode) and st.st_size > limit:
+        raise _too_large(path, limit)
+
+
+def read_file_bytes(path, limit: int = MAX_BINARY_FILE_BYTES, hex_limit: int | None = None
+                    ) -> bytes:
+    """The file's bytes; ImageError when it cannot be read or holds more than `limit` bytes.  With
+    `hex_limit`, a longer file whose start detect_format calls Intel HEX may hold that many."""
     path = _check_path_arg(path)
     try:
         with open(path, "rb") as f:
-            return f.read()
+            _check_size(f, path, max(limit, hex_limit or 0))
+            buf = bytearray()
+            if _read_upto(f, limit, buf):
+                return bytes(buf)
+            if hex_limit is None or detect_format(buf) != "hex":
+                raise _too_large(path, limit)
+            if _read_upto(f, hex_limit, buf):
+                return bytes(buf)
+            raise _too_large(path, hex_limit)
     except OSError as e:
         raise ImageError(f"cannot read file: {e.strerror}", path) from None
 
@@ -190,18 +330,23 @@ def read_bin(data: bytes, path: str, base: int | None = None) -> Image:
     if base + n > ADDRESS_SPACE_WORDS:
         raise ImageError(f"{n} words from base 0x{base:X} run past the 24-bit C3x address space "
                          f"(last address 0x{ADDRESS_SPACE_WORDS - 1:X})", path)
-    words = list(struct.unpack(f"<{n}I", data))
-    return Image([Section(".bin", base, words)], {}, None, path)
+    words = list(struct.unpack_from(f"<{n}I", data))
+    image = Image([Section(".bin", base, words)], {}, None, path)
+    check_loaded(image)
+    return image
 
 
 def bin_bytes(image: Image) -> tuple[int, bytes]:
     """(base, bytes): little-endian words from the lowest loaded address, gaps zero-filled."""
     check_image(image, "raw binary")
     lo, hi = image.extent()
-    buf = [0] * (hi - lo + 1)
-    for a, w in image.words().items():
-        buf[a - lo] = w
-    return lo, struct.pack(f"<{len(buf)}I", *buf)
+    secs = image.loaded_sections()
+    if find_overlap((s.address, len(s.words), s.name) for s in secs):
+        image.words()                               # raises, naming the shared address
+    buf = bytearray(4 * (hi - lo + 1))              # the gaps stay zero: 4 bytes a word
+    for sec in secs:
+        struct.pack_into(f"<{len(sec.words)}I", buf, 4 * (sec.address - lo), *sec.words)
+    return lo, bytes(buf)
 
 
 def write_bin(image: Image, path) -> int:
@@ -254,7 +399,12 @@ def load_image(path, fmt: str | None = None, base: int | None = None) -> Image:
     if fmt is not None and fmt not in FORMATS:
         raise ImageError(f"unknown image format {fmt!r}: expected one of {', '.join(FORMATS)}")
     path = _check_path_arg(path)
-    data = read_file_bytes(path)
+    if fmt == "hex":
+        data = read_file_bytes(path, MAX_HEX_FILE_BYTES)
+    elif fmt is None:
+        data = read_file_bytes(path, MAX_BINARY_FILE_BYTES, hex_limit=MAX_HEX_FILE_BYTES)
+    else:
+        data = read_file_bytes(path, MAX_BINARY_FILE_BYTES)
     kind = fmt or detect_format(data)
     if kind != "bin" and base is not None:
         raise ImageError(f"a base address applies only to raw binary images, but this is a "

@@ -8,9 +8,9 @@ the disk the user chose for the data, it goes away with the data, and nothing is
 checkouts or users; a read-only folder simply has no cache.
 
 Key: the SHA-256 of the trace file's bytes (hashed on every read; 0.2 s for a 190 MB 3-hour trace)
-plus a tag of the validation rules (traces.format RULES).  A size-and-mtime key would be cheaper
-but can be fooled: copies and checkouts keep or reset mtimes, and the writer's fixed formats make a
-regenerated trace the same size to the byte.  The bytes hashed are the bytes parsed (the reader
+plus a tag of the validation rules (traces.format.rules(), computed per read).  A size-and-mtime
+key would be cheaper but can be fooled: copies and checkouts keep or reset mtimes, and the writer's
+fixed formats make a regenerated trace the same size to the byte.  The bytes hashed are the bytes parsed (the reader
 hashes while it decompresses), so an entry always holds the columns of exactly its content.
 
 Entry: a folder with entry.json (rows, header, header comments) and c<j>.npy for each column j of

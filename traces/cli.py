@@ -1,11 +1,17 @@
 """Command line: python -m traces {info,generate,standard}.
 
 User errors (bad files, bad arguments) print one line `error: file:line: message` on stderr and
-exit with status 2; no traceback.
+exit with status 2; no traceback.  Ctrl-C (KeyboardInterrupt) prints `interrupted` and exits with
+status 130 (128 + SIGINT, as a shell reports a process killed by it); a file being written is left
+as it was (the writer renames a complete temporary file into place).  A closed standard output
+(`python -m traces info FILE | head -1`) ends the command quietly with status 141 (128 + SIGPIPE,
+what the shell reports for `cat` in the same place, so `set -o pipefail` still sees the output was
+cut short).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -86,7 +92,34 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: exit statuses besides 0 (success) and 2 (bad input or arguments)
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null, so the interpreter's final flush of the
+    unwritten rest does not report a second BrokenPipeError."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+def _main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.cmd == "info":
@@ -106,7 +139,14 @@ def main(argv=None) -> int:
             from .standard_set import STANDARD_DIR, regenerate
             for path in regenerate(args.out or STANDARD_DIR):
                 print(path)
+        sys.stdout.flush()             # a closed stdout shows here, not at interpreter exit
     except TraceError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        raise
+    except OSError as e:               # a path the command cannot use (permissions, a full disk)
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     return 0

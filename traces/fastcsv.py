@@ -369,6 +369,8 @@ def parse_region(work: bytearray, lo: int, hi: int, ncol: int,
                  roles: dict[int, str]) -> tuple[int, dict]:
     """parse_block of whole lines as read (work[lo:hi], padded as parse_block says): CRLF and
     empty lines are taken as csv takes them (on a copy; the writer makes neither)."""
+    if hi <= lo:                       # nothing left, e.g. a block of blank lines only
+        return 0, {}
     if not _plain(work, lo, hi):
         text = bytes(work[lo:hi]).replace(b"\r\n", b"\n")
         if b"\r" in text:

@@ -11,9 +11,12 @@ A trace is a UTF-8 CSV file, optionally gzip-compressed:
 `t` is in seconds, strictly increasing, at least 100 samples per second everywhere; the six voltage
 columns are volts at the sensor connectors.  Optional columns: true_roll/pitch/yaw (deg, ZYX Euler
 angles of the body in north-east-down), true_x/y/z (m), true_vx/vy/vz (m/s), moving (0/1), temp_c;
-an empty field means unknown (NaN).  Unknown columns are kept (as numbers when every value is one,
-else as text) and otherwise ignored.  Between samples a voltage is interpolated linearly; asking for
-a time before the first or after the last sample is an error, not an extrapolation.
+an empty field means unknown (NaN), except in `t` and the voltages, which must be finite numbers
+with |V| <= MAX_ABS_VOLTS.  Unknown columns are kept (as numbers when every value is one, else as
+text) and otherwise ignored.  Input is capped (MAX_TRACE_BYTES of text, MAX_LINE_CHARS per data
+line, MAX_HEADER_BYTES of header), so an endless input is a TraceError, not a MemoryError.
+Between samples a voltage is interpolated linearly; asking for a time before the first or after
+the last sample is an error, not an extrapolation.
 
 Reading has two paths with the same results to the bit.  The fast path (_FastReader) parses the
 numeric block in numpy (traces/fastcsv.py) and caches the parsed columns beside the trace
@@ -22,8 +25,8 @@ memory maps.  Whenever it cannot vouch for a file (an error, a text column, quot
 reader (_Reader: the csv module line by line, rows converted in chunks of CHUNK_ROWS) reads it and
 names the file and line of any problem.  Either way a loaded value costs 8 bytes per sample; read
 only the columns you need with `columns=` (and `dtype=np.float32` to shrink them further).  The
-writer streams (TraceWriter) and formats every number with a fixed printf format, so the bytes do
-not depend on the numpy version.
+writer streams (TraceWriter) into a temporary file renamed over the destination when complete, and
+formats every number with a fixed printf format, so the bytes do not depend on the numpy version.
 """
 from __future__ import annotations
 
@@ -33,8 +36,11 @@ import gzip
 import hashlib
 import io
 import math
+import os
 import queue
 import re
+import stat
+import tempfile
 import threading
 import zlib
 from dataclasses import dataclass, field
@@ -64,6 +70,25 @@ MAX_STEP_TOLERANCE_S = 2e-6
 
 #: Rows converted to numbers at a time by the reader (about 2 kB of transient memory per row).
 CHUNK_ROWS = 8192
+#: ... and at most this many bytes of text arrays per chunk (numpy's str arrays are as wide as the
+#: longest field, so a few long fields would otherwise make a chunk's array huge)
+CHUNK_TEXT_BYTES = 32 << 20
+#: an unknown text column wider than this as one str array is kept as an object array of str
+UNKNOWN_TEXT_BYTES = 256 << 20
+
+#: Largest voltage magnitude accepted (CHOSEN: the board's sensors give 0..5 V and nothing at a
+#: connector reaches a kilovolt, so a larger value is a units or generator error, not a reading).
+MAX_ABS_VOLTS = 1e3
+
+#: Largest trace accepted, in bytes of (decompressed) text: 24 hours at 1 kHz with 16 columns of
+#: 12 characters each (about 16.6 GB), well beyond any recording we make (the 3-hour static trace
+#: is 0.9 GB).  It stops endless inputs (/dev/zero, a gzip bomb) with an error instead of memory
+#: exhaustion.
+MAX_TRACE_BYTES = 24 * 3600 * 1000 * 16 * 12
+#: Longest data line accepted (csv's default field size limit); the header (magic line, comments,
+#: header row) may take at most MAX_HEADER_BYTES characters (the generator writes about 2.6 kB).
+MAX_LINE_CHARS = fastcsv.MAX_LINE
+MAX_HEADER_BYTES = 1 << 20
 
 #: Fixed printf formats of the writer, per column (volts to 10 microvolts, 1/244 of the board's
 #: converter step; angles to 0.1 millidegree; positions to 10 micrometres).  Other columns use
@@ -92,6 +117,58 @@ class TraceRangeError(TraceError):
 
 def _where(path, line: int | None = None) -> str:
     return f"{path}:{line}" if line is not None else f"{path}"
+
+
+class _TooLarge(Exception):
+    """More than MAX_TRACE_BYTES of text (raised inside the stream, turned into a TraceError)."""
+
+
+def _too_large_message() -> str:
+    return (f"larger than {MAX_TRACE_BYTES:,} bytes of text (the largest trace accepted: 24 h at "
+            f"1 kHz with 16 columns)")
+
+
+class _CappedStream(io.RawIOBase):
+    """A binary stream that raises _TooLarge once more than `limit` bytes have come through."""
+
+    def __init__(self, f, limit: int, also_close=()):
+        self.f, self.limit, self.count = f, limit, 0
+        self._also_close = also_close
+
+    def readable(self):
+        return True
+
+    def readinto(self, b):
+        # never ask for more than one byte beyond the limit: a gzip stream decompresses only
+        # what is asked for, so a bomb costs at most the limit
+        want = min(len(b), self.limit + 1 - self.count)
+        if want <= 0:
+            raise _TooLarge()
+        data = self.f.read(want)
+        n = len(data)
+        b[:n] = data
+        self.count += n
+        if self.count > self.limit:
+            raise _TooLarge()
+        return n
+
+    def close(self):
+        try:
+            for f in (self.f, *self._also_close):
+                f.close()
+        finally:
+            super().close()
+
+
+def _check_size(path: Path) -> None:
+    """A regular file larger than MAX_TRACE_BYTES is refused before reading (its text can only be
+    larger); other files (devices, pipes) are capped while read."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return                                   # the reader reports it
+    if stat.S_ISREG(st.st_mode) and st.st_size > MAX_TRACE_BYTES:
+        raise TraceError(f"{path}: {st.st_size:,} bytes, " + _too_large_message())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -192,10 +269,12 @@ def _open_text(path: Path):
         raw = open(path, "rb")
     except OSError as e:
         raise TraceError(f"{path}: cannot open: {e.strerror or e}") from None
-    head = raw.read(2)
-    raw.seek(0)
-    stream = gzip.GzipFile(fileobj=raw, mode="rb") if head == b"\x1f\x8b" else raw
-    return io.TextIOWrapper(stream, encoding="utf-8", newline="")
+    buf = io.BufferedReader(raw, 1 << 16)
+    head = buf.peek(2)[:2]                      # peek: /dev/stdin and pipes cannot seek
+    stream = gzip.GzipFile(fileobj=buf, mode="rb") if head == b"\x1f\x8b" else buf
+    capped = io.BufferedReader(
+        _CappedStream(stream, MAX_TRACE_BYTES, () if stream is buf else (buf,)), 1 << 16)
+    return io.TextIOWrapper(capped, encoding="utf-8", newline="")
 
 
 class _Reader:
@@ -219,10 +298,13 @@ class _Reader:
         return TraceError(f"{_where(self.path, self.line if line is None else line)}: {msg}")
 
     def read(self) -> Trace:
+        _check_size(self.path)
         f = _open_text(self.path)
         try:
             try:
                 return self._read(f)
+            except _TooLarge:
+                raise self.fail(_too_large_message(), self._current_line()) from None
             except UnicodeDecodeError as e:
                 raise self.fail(f"not UTF-8 text ({e.reason})", self._current_line()) from None
             except (EOFError, zlib.error, gzip.BadGzipFile) as e:
@@ -236,14 +318,40 @@ class _Reader:
 
     # -- header ----------------------------------------------------------------------------
     def _read(self, f) -> Trace:
-        header, header_line, meta = self._header(f.readline)
-        return self._rows(f, header, header_line, meta)
+        header, header_line, meta = self._header(lambda: f.readline(MAX_HEADER_BYTES + 2))
+        return self._rows(self._lines(f), header, header_line, meta)
+
+    def _lines(self, f):
+        """The data lines, each at most MAX_LINE_CHARS long (a longer one is an error, so an endless
+        line cannot fill the memory)."""
+        readline = f.readline
+        limit = MAX_LINE_CHARS + 2
+        while True:
+            s = readline(limit)
+            if not s:
+                return
+            if len(s) >= limit - 1 and not s.endswith(("\n", "\r")):
+                raise self.fail(f"line longer than {MAX_LINE_CHARS} characters",
+                                self._current_line())
+            yield s
+
+    def _check_line(self, text: str, size: list) -> None:
+        """The header's total size so far (size: [characters so far]); readline() gives at most
+        MAX_HEADER_BYTES + 2 characters of a line."""
+        size[0] += len(text)
+        if size[0] > MAX_HEADER_BYTES:
+            raise self.fail(f"header (comments) longer than {MAX_HEADER_BYTES} characters "
+                            f"without a header row", self.line)
 
     def _header(self, readline) -> tuple[list[str], int, dict[str, str]]:
         """The magic line, the comments and the header row, read with readline() (text lines, ""
         at the end): (column names, line number of the header row, header comments)."""
         first = readline()
         self.line = 1
+        size = [0]
+        if len(first) > MAX_LINE_CHARS and not first.endswith(("\n", "\r")):
+            raise self.fail(f"missing {MAGIC!r} first line (found a line longer than "
+                            f"{MAX_LINE_CHARS} characters)")
         if first.lstrip("\ufeff").rstrip("\r\n").rstrip() != MAGIC:
             raise self.fail(f"missing {MAGIC!r} first line (found {first[:40].rstrip()!r})")
         meta: dict[str, str] = {}
@@ -254,6 +362,7 @@ class _Reader:
             if text == "":
                 raise self.fail("no header row (file ends after the comments)", self.line)
             self.line += 1
+            self._check_line(text, size)
             s = text.strip()
             if not s:
                 continue
@@ -301,6 +410,7 @@ class _Reader:
         self._reader, self._header_line = reader, header_line
         rows: list[list[str]] = []
         lines: list[int] = []
+        width = 1                     # the longest field of the chunk so far
         for row in reader:
             line = header_line + reader.line_num
             if len(row) != ncol:
@@ -310,9 +420,10 @@ class _Reader:
                 raise self.fail(f"expected {ncol} fields, found {len(row)}")
             rows.append(row)
             lines.append(line)
-            if len(rows) >= CHUNK_ROWS:
+            width = max(width, max(map(len, row)))
+            if len(rows) >= CHUNK_ROWS or len(rows) * ncol * width * 4 > CHUNK_TEXT_BYTES:
                 self._convert(rows, lines, load, chunks, unknown, state)
-                rows, lines = [], []
+                rows, lines, width = [], [], 1
         self.line = header_line + reader.line_num
         if rows:
             self._convert(rows, lines, load, chunks, unknown, state)
@@ -323,6 +434,12 @@ class _Reader:
         for _, name in load:               # one column at a time: peak memory = data + 1 column
             parts = chunks.pop(name)
             if name in unknown:
+                # a str array is as wide as its longest field: one long field among many short
+                # ones would make it huge, so such a column is kept as Python strings instead
+                width = max(p.dtype.itemsize for p in parts)
+                if width * sum(len(p) for p in parts) > UNKNOWN_TEXT_BYTES and \
+                        any(p.dtype.itemsize < width for p in parts):
+                    parts = [p.astype(object) for p in parts]
                 arr = np.concatenate(parts)
                 try:
                     arr = np.where(arr == "", "nan", arr).astype(self.dtype)
@@ -359,10 +476,15 @@ class _Reader:
             if name == "t":
                 self._check_time(vals, lines, state)
             elif name in VOLT_COLUMNS:
-                bad = ~np.isfinite(vals)
+                bad = ~(np.abs(vals) <= MAX_ABS_VOLTS)          # also true for NaN
                 if bad.any():
                     k = int(np.argmax(bad))
-                    raise self.fail(f"NaN voltage ({str(col[k])!r}) in column {name}", lines[k])
+                    v = float(vals[k])
+                    if math.isnan(v):
+                        raise self.fail(f"NaN voltage ({str(col[k])!r}) in column {name}",
+                                        lines[k])
+                    raise self.fail(f"voltage {str(col[k]).strip()!r} in column {name} is not a "
+                                    f"physical value (beyond +-{MAX_ABS_VOLTS:g} V)", lines[k])
             chunks[name].append(vals if name == "t" else vals.astype(self.dtype, copy=False))
         state["count"] += len(rows)
 
@@ -413,8 +535,15 @@ FAST_BLOCK = 1 << 19
 
 #: the rules a cached entry was validated under; part of the cache key (traces/cache.py), so a
 #: change of the format's rules or of the fast parser cannot serve columns checked by older ones
-RULES = hashlib.sha256(repr((MAGIC, REQUIRED_COLUMNS, KNOWN_COLUMNS, MAX_STEP_S,
-                             MAX_STEP_TOLERANCE_S, fastcsv.VERSION)).encode()).hexdigest()[:12]
+def rules() -> str:
+    """The tag of the current rules (computed per read, so a changed limit never serves columns
+    that were checked against another)."""
+    return hashlib.sha256(repr((MAGIC, REQUIRED_COLUMNS, KNOWN_COLUMNS, MAX_STEP_S,
+                                MAX_STEP_TOLERANCE_S, MAX_ABS_VOLTS,
+                                fastcsv.VERSION)).encode()).hexdigest()[:12]
+
+
+RULES = rules()
 
 
 def _role(name: str) -> str:
@@ -502,6 +631,7 @@ class _Blocks:
         self._q: queue.Queue = queue.Queue(self.QUEUE_BLOCKS)
         self._stop = threading.Event()
         self._buf = b""
+        self._pos = 0
         self._done = False
         self._thread = threading.Thread(target=self._produce, args=(path, hasher), daemon=True,
                                         name="trace-reader")
@@ -522,8 +652,12 @@ class _Blocks:
                 src = io.BufferedReader(_HashingFile(raw, hasher) if hasher else raw, 1 << 20)
                 gz = src.peek(2)[:2] == b"\x1f\x8b"
                 stream = gzip.GzipFile(fileobj=src, mode="rb") if gz else src
+                total = 0
                 while True:
                     b = stream.read(FAST_BLOCK)
+                    total += len(b)
+                    if total > MAX_TRACE_BYTES:
+                        raise _TooLarge()
                     if not b:
                         while src.read(1 << 20):       # hash to the end, whatever gzip left
                             pass
@@ -533,6 +667,9 @@ class _Blocks:
                         return
         except Exception as e:                          # noqa: BLE001 - handed to the reader
             self._put(e)
+        except BaseException:                           # noqa: BLE001 - e.g. KeyboardInterrupt
+            self._put(RuntimeError("reader stopped"))
+            raise
 
     def _next(self) -> bytes:
         if self._done:
@@ -546,21 +683,29 @@ class _Blocks:
         return item
 
     def readline(self) -> bytes:
+        """The next line, or its first MAX_HEADER_BYTES + 2 bytes when it is longer (the header's
+        cap then refuses it, as in the careful reader).  The unread rest of the buffer starts at
+        self._pos (no copy of the buffer per line: a header of many short lines stays linear)."""
+        limit = MAX_HEADER_BYTES + 2
         while True:
-            k = self._buf.find(b"\n")
-            if k >= 0:
-                line, self._buf = self._buf[:k + 1], self._buf[k + 1:]
-                return line
+            pos = self._pos
+            k = self._buf.find(b"\n", pos, pos + limit)
+            if k >= 0 or len(self._buf) - pos >= limit:
+                end = k + 1 if k >= 0 else pos + limit
+                self._pos = end
+                return self._buf[pos:end]
             b = self._next()
+            rest = self._buf[pos:]
+            self._buf, self._pos = rest + b, 0
             if not b:
-                line, self._buf = self._buf, b""
-                return line
-            self._buf += b
+                self._buf = b""
+                return rest
 
     def read_block(self) -> bytes:
-        if self._buf:
-            b, self._buf = self._buf, b""
+        if self._pos < len(self._buf):
+            b, self._buf, self._pos = self._buf[self._pos:], b"", 0
             return b
+        self._buf, self._pos = b"", 0
         return self._next()
 
     def close(self) -> None:
@@ -584,6 +729,12 @@ class _FastReader:
                 if name in REQUIRED_COLUMNS or self.want is None or name in self.want]
 
     def read(self) -> Trace:
+        try:
+            regular = stat.S_ISREG(os.stat(self.path).st_mode)
+        except OSError:
+            raise fastcsv.Reject("unreadable") from None
+        if not regular:                       # a device or pipe: read once, by the careful reader
+            raise fastcsv.Reject("not a regular file")
         root = _cache.cache_root(self.path) if self.cache else None
         if root is None:
             return self._from_memory()
@@ -592,7 +743,7 @@ class _FastReader:
                 digest = _cache.file_digest(self.path)
             except OSError:
                 raise fastcsv.Reject("unreadable") from None
-            entry = _cache.Entry(root, self.path.name, digest, RULES)
+            entry = _cache.Entry(root, self.path.name, digest, rules())
             got = self._from_cache(entry)
             if got is not None:
                 return got
@@ -740,6 +891,9 @@ class _FastReader:
             if n:
                 if any(v is None for v in cols.values()):
                     raise fastcsv.Reject("a column the fast path cannot convert")
+                for j, v in cols.items():
+                    if roles[j] == fastcsv.VOLT and not (np.abs(v) <= MAX_ABS_VOLTS).all():
+                        raise fastcsv.Reject("voltage beyond the limit")
                 if time_j is not None:
                     t = cols[time_j]
                     if not _times_ok(t, last_t):
@@ -774,6 +928,7 @@ def read_trace(path, columns: Iterable[str] | None = None, dtype=np.float64, *,
     included, is read by the careful line-by-line reader, which names the file and line.  Both give
     the same values to the bit.
     """
+    _check_size(Path(path))
     try:
         return _FastReader(path, columns, dtype, voltages, cache).read()
     except fastcsv.Reject:
@@ -813,7 +968,12 @@ class TraceWriter:
 
     `names` fixes the column order (t first, then at least the six voltages).  Gzip output
     (path ending in .gz) has no name and mtime 0 in its header, so the same rows give the same
-    bytes for a given zlib."""
+    bytes for a given zlib.
+
+    The rows go to a temporary file beside the destination, which close() fsyncs and renames over
+    it: a failure or an interrupt (an exception inside `with`, or abort()) leaves an existing file
+    untouched and no temporary file behind.  A destination that is a symbolic link is refused
+    (writing through it would replace a file elsewhere), as is one that is a folder."""
 
     def __init__(self, path, names: Iterable[str], meta: dict[str, str] | None = None,
                  formats: dict[str, str] | None = None):
@@ -829,10 +989,28 @@ class TraceWriter:
         fmts = {**COLUMN_FORMATS, **(formats or {})}
         self.fmts = [fmts.get(n, DEFAULT_FORMAT) for n in self.names]
         header = _meta_lines(dict(meta or {}))
+        if self.path.is_symlink():
+            raise TraceError(f"{self.path}: is a symbolic link; not writing through it (remove it "
+                             f"or give the real path)")
+        if self.path.is_dir():
+            raise TraceError(f"{self.path}: is a folder, not a file")
+        self._out = None
+        self._tmp = None
         try:
-            raw = open(self.path, "wb")
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
+                                       dir=self.path.parent)
         except OSError as e:
             raise TraceError(f"{self.path}: cannot write: {e.strerror or e}") from None
+        self._tmp = Path(tmp)
+        try:                                # mkstemp's files are private: the old file's mode
+            mode = stat.S_IMODE(os.stat(self.path).st_mode)      # or the usual one
+        except OSError:
+            mode = 0o666 & ~_cache._UMASK
+        try:
+            os.fchmod(fd, mode)
+        except OSError:
+            pass
+        raw = os.fdopen(fd, "wb")
         self._raw = raw
         if self.path.suffix == ".gz":
             self._bin = gzip.GzipFile(filename="", fileobj=raw, mode="wb", compresslevel=9,
@@ -840,7 +1018,11 @@ class TraceWriter:
         else:
             self._bin = raw
         self._out = io.TextIOWrapper(self._bin, encoding="utf-8", newline="\n")
-        self._out.write("\n".join(header) + "\n" + ",".join(self.names) + "\n")
+        try:
+            self._out.write("\n".join(header) + "\n" + ",".join(self.names) + "\n")
+        except BaseException:
+            self.abort()
+            raise
         self._last_us = None
         self.rows = 0
 
@@ -880,6 +1062,11 @@ class TraceWriter:
             if name in VOLT_COLUMNS and not finite.all():
                 raise TraceError(f"{self.path}: NaN voltage in column {name} at row "
                                  f"{self.rows + int(np.argmax(~finite)) + 1}")
+            if name in VOLT_COLUMNS and not (np.abs(a) <= MAX_ABS_VOLTS).all():
+                k = int(np.argmax(~(np.abs(a) <= MAX_ABS_VOLTS)))
+                raise TraceError(f"{self.path}: voltage {float(a[k])!r} in column {name} at row "
+                                 f"{self.rows + k + 1} is not a physical value (beyond "
+                                 f"+-{MAX_ABS_VOLTS:g} V)")
             vals = a.tolist()
             if finite.all():
                 cols.append([fmt % v for v in vals])
@@ -889,17 +1076,56 @@ class TraceWriter:
         self.rows += n
 
     def close(self) -> None:
-        if self._out is not None:
-            self._out.close()          # closes the gzip stream too
+        """Finish the file and rename it over the destination."""
+        if self._out is None:
+            return
+        try:
+            self._out.flush()
             if self._bin is not self._raw:
-                self._raw.close()
+                self._out.close()      # closes the gzip stream (its trailer), not the file
+            self._raw.flush()
+            os.fsync(self._raw.fileno())
+            self._out.close()
+            self._raw.close()
             self._out = None
+            os.replace(self._tmp, self.path)
+            self._tmp = None
+        except OSError as e:
+            self.abort()
+            raise TraceError(f"{self.path}: cannot write: {e.strerror or e}") from None
+        except BaseException:
+            self.abort()
+            raise
+
+    def abort(self) -> None:
+        """Drop the temporary file; the destination stays as it was."""
+        for f in (getattr(self, "_out", None), getattr(self, "_bin", None),
+                  getattr(self, "_raw", None)):
+            if f is not None:
+                try:
+                    f.close()
+                except Exception:            # noqa: BLE001 - only cleaning up
+                    pass
+        self._out = None
+        if self._tmp is not None:
+            try:
+                self._tmp.unlink()
+            except OSError:
+                pass
+            self._tmp = None
+
+    def __del__(self):
+        if getattr(self, "_tmp", None) is not None:     # never closed: not a complete file
+            self.abort()
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 def write_trace(path, t, columns: dict[str, np.ndarray], meta: dict[str, str] | None = None,

@@ -155,7 +155,9 @@ def generate(profile: str, path, seed: int = 0, seconds: float | None = None,
              rate_hz: float = DEFAULT_RATE_HZ, settings: GeneratorSettings | None = None) -> dict:
     """Write one synthetic trace; returns a short summary (path, samples, seconds)."""
     g = Generation(profile, seed, seconds, rate_hz, settings)
-    with TraceWriter(path, g.names, g.meta()) as w:
+    # extreme --set values overflow inside the models; the writer names the first bad sample
+    # (NaN, or beyond the format's voltage limit), so numpy's warnings would only repeat it
+    with TraceWriter(path, g.names, g.meta()) as w, np.errstate(over="ignore", invalid="ignore"):
         for t, cols in g.chunks():
             w.write(t, cols)
     return {"path": str(path), "samples": g.n, "seconds": g.seconds, "profile": profile,

@@ -66,9 +66,15 @@ def standard_paths() -> dict[str, Path]:
 def regenerate(out_dir: Path | str = STANDARD_DIR, names=None, suffix: str = ".csv.gz") -> list:
     """Write the synthetic standard files into out_dir (suffix ".csv" writes them uncompressed,
     which the byte-identity test uses to compare content without depending on zlib)."""
+    from .format import TraceError
     from .generate import generate
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise TraceError(f"{out_dir}: is not a folder (--out names the folder to write into)")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise TraceError(f"{out_dir}: cannot make the folder: {e.strerror or e}") from None
     done = []
     for name in names or RECIPES:
         r = RECIPES[name]

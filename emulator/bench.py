@@ -19,6 +19,11 @@ import time
 
 from .bus import RAM0_START, RAM1_START
 
+#: bounds of the options (the integer loop stores a word per iteration: 10M iterations is 40 MB
+#: of emulated RAM and minutes on the Python core; our choice)
+MAX_ITERATIONS = 10_000_000
+MAX_RUNS = 1000
+
 INT_LOOP = """
         .text
 start:  ldi 0, r0
@@ -102,8 +107,9 @@ def main(argv: list[str]) -> int:
     except CoreError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    if args.runs < 1 or args.iterations < 6:
-        print("error: bench: --runs must be >= 1 and --iterations >= 6", file=sys.stderr)
+    if not 1 <= args.runs <= MAX_RUNS or not 6 <= args.iterations <= MAX_ITERATIONS:
+        print(f"error: bench: --runs must be 1..{MAX_RUNS} and --iterations 6..{MAX_ITERATIONS:,}",
+              file=sys.stderr)
         return 2
     print(f"CPU kernels on the {core} core:")
     cases = []

@@ -64,6 +64,8 @@ RUN_STEP_S = 0.5
 #: the budget meter folds the CPU's record in every this many run steps (and at the end): a few
 #: thousand entries at a time, so the fold's per-call cost does not add up over hours
 METER_UPDATE_STEPS = 64
+#: --seconds may pass the trace's last sample by this much (float rounding of its times)
+TRACE_END_SLACK_S = 1e-9
 #: wall seconds before the progress line appears ("runs longer than a few seconds")
 PROGRESS_AFTER_S = 2.0
 #: fixed number formats, so the same run gives the same bytes
@@ -99,6 +101,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", metavar="MHZ", help="CLKIN in MHz (default: the board file's)")
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT)
     p.add_argument("--budget-limit", metavar="FRACTION", default=str(DEFAULT_BUDGET_LIMIT))
+    p.add_argument("--max-violations", metavar="N", default=None,
+                   help="violations kept in full (the rest are counted by kind)")
+    p.add_argument("--stop-after-violations", metavar="N", default=None,
+                   help="stop the run after N violations")
     p.add_argument("--plot", action="store_true", help="write PNG plots (needs matplotlib)")
     p.add_argument("--no-timing", action="store_true",
                    help="count the instruction table's base cycles only (no wait states, "
@@ -125,6 +131,18 @@ def _number(text: str, what: str, positive: bool = False) -> float:
     return v
 
 
+def _count(text: str | None, what: str, least: int = 0) -> int | None:
+    if text is None:
+        return None
+    try:
+        v = int(text, 0)
+    except ValueError:
+        raise BoardRunError(f"{what}: {text!r} is not a whole number") from None
+    if v < least:
+        raise BoardRunError(f"{what} must be >= {least}, not {v}")
+    return v
+
+
 # ---------------------------------------------------------------------------------------------
 # inputs
 # ---------------------------------------------------------------------------------------------
@@ -139,9 +157,11 @@ def board_spec(board: str | None, clock_mhz: float | None):
         # The devices' integer time base (peripherals/timebase.py) needs a whole number of Hz, and
         # MHz * 1e6 is rarely one in binary floating point (33.333333 * 1e6 = 33333333.000000004):
         # CLKIN is the nearest Hz (kept a float, as load_board gives it).
+        from emulator.run import clkin_problem
+        problem = clkin_problem(clock_mhz * 1e6)
+        if problem:
+            raise BoardRunError(f"--clock: {problem} (--clock is in MHz)")
         clkin = float(round(clock_mhz * 1e6))
-        if clkin < 1:
-            raise BoardRunError(f"--clock: {clock_mhz:g} MHz is less than 1 Hz")
         spec = dataclasses.replace(spec, clkin_hz=clkin)
     return spec
 
@@ -272,7 +292,8 @@ class Progress:
 
 
 def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progress=None,
-              timing: bool = True, core: str | None = None) -> BoardRun:
+              timing: bool = True, core: str | None = None, *, max_violations=None,
+              stop_after_violations=None) -> BoardRun:
     """Run `image` on the board `spec` against `trace` (path or Trace) for `seconds` (default:
     the whole trace) and measure the budget.  feeds: (uart, [(t, byte)], where) triples.
     core: emulator.core's choice (None: the default)."""
@@ -282,10 +303,18 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
     from .budget import BudgetMeter
     t_wall = time.monotonic()
     try:
-        board = Board(spec, trace=trace, timing=timing, core=core, log_conversions=False)
+        from peripherals.board import MAX_VIOLATIONS_KEPT, STOP_AFTER_VIOLATIONS
+        board = Board(spec, trace=trace, timing=timing, core=core, log_conversions=False,
+                      max_violations=MAX_VIOLATIONS_KEPT if max_violations is None
+                      else max_violations,
+                      stop_after_violations=STOP_AFTER_VIOLATIONS if stop_after_violations is None
+                      else stop_after_violations)
         run_trace = _with_truth(board.trace, trace)
         if seconds is None:
             seconds = board.trace.duration if board.trace is not None else 0.0
+        elif board.trace is not None and seconds > board.trace.duration + TRACE_END_SLACK_S:
+            raise BoardRunError(f"--seconds {seconds:g}: {board.trace.path} holds only "
+                                f"{board.trace.duration:g} s")
         for uart, items, where in feeds:
             board.feed(uart, items, where=where)
         board.load(image)
@@ -326,6 +355,7 @@ def _with_truth(board_trace, trace):
 
 
 def _run_in_steps(board, seconds: float, progress, meter=None):
+    from peripherals.board import VIOLATION_LIMIT
     """board.run() in RUN_STEP_S steps; after a CPU halt only the devices go on (as Board.run
     does within one call)."""
     done = 0.0
@@ -335,6 +365,8 @@ def _run_in_steps(board, seconds: float, progress, meter=None):
         k += 1
         done = min(seconds, k * RUN_STEP_S)
         halt = board.run(done, collect=False)
+        if halt == VIOLATION_LIMIT:              # a runaway: the run ends here
+            return board.result(board.cpu.cycles / board.sched.clock_hz, halt)
         if meter is not None and k % METER_UPDATE_STEPS == 0:
             meter.update(profile=False)     # the CPU's record of ticks stays short
         if progress:
@@ -596,6 +628,28 @@ def exceeded(report: dict, limit: float) -> bool:
     return report["max_cycles"] > limit * report["budget_cycles"] or report["missed_ticks"] > 0
 
 
+#: a run at least this many tick periods long must complete a tick (TINT0 to IDLE), else it
+#: failed: the firmware is stuck or never started its loop (our choice: two, so the first
+#: timer interrupt has surely come)
+NO_TICK_AFTER_TICKS = 2
+
+
+def failures(run: BoardRun, limit: float) -> list[str]:
+    """Why the run failed (exit status 1), in the order the summary gives them; [] when clean."""
+    r, rep = run.result, run.report
+    out = []
+    total = getattr(r, "violation_count", 0) or len(r.violations)
+    if total:
+        out.append(f"{total} violation{'s' if total > 1 else ''}")
+    if r.halt:
+        out.append(f"the CPU halted ({r.halt})")
+    if not rep["ticks"] and r.seconds >= NO_TICK_AFTER_TICKS * rep["tick_seconds"]:
+        out.append(f"no complete tick in {r.seconds:g} s")
+    elif exceeded(rep, limit):
+        out.append("over budget")
+    return out
+
+
 def summary(run: BoardRun, limit: float = DEFAULT_BUDGET_LIMIT) -> str:
     from .budget import budget_line
     r = run.result
@@ -626,15 +680,29 @@ def summary(run: BoardRun, limit: float = DEFAULT_BUDGET_LIMIT) -> str:
     if lat["count"]:
         lines.append(f"TINT0 latency {lat['min_cycles']}..{lat['max_cycles']} cycles "
                      f"(max {lat['max_us']} us)")
-    if exceeded(rep, limit):
+    if rep["ticks"] and exceeded(rep, limit):
         lines.append(f"BUDGET EXCEEDED: worst tick {rep['max_cycles']:,} cycles > {limit:g} x "
                      f"{rep['budget_cycles']:,}")
     lines.append(f"leds: {len(r.leds)} changes")
-    lines.append(f"violations: {len(r.violations)}")
+    total = getattr(r, "violation_count", 0) or len(r.violations)
+    lines.append(f"violations: {total}")
     for v in r.violations[:10]:
         lines.append(f"  {v}")
     if len(r.violations) > 10:
         lines.append(f"  ... {len(r.violations) - 10} more in violations.csv")
+    dropped = getattr(r, "violations_dropped", None) or {}
+    if dropped:
+        lines.append(f"  {sum(dropped.values())} not kept (over --max-violations "
+                     f"{len(r.violations)}), by kind:")
+        for kind, n in sorted(dropped.items(), key=lambda kv: (-kv[1], kv[0]))[:10]:
+            lines.append(f"    {n} x {kind}")
+    state = getattr(r, "cpu_state", None)
+    if state:
+        regs = " ".join(f"{k.upper()}={v:08X}" if k != "pc" else f"PC={v:06X}"
+                        for k, v in state.items())
+        lines.append(f"CPU at the halt: {regs}")
+    bad = failures(run, limit)
+    lines.append("FAILED: " + "; ".join(bad) if bad else "result: clean")
     return "\n".join(lines)
 
 
@@ -646,16 +714,20 @@ def main(argv: list[str]) -> int:
     from peripherals.board import BoardError
     from peripherals.serialline import SerialFeedError, read_feed_file
 
+    from .outdir import OutputError, OutputFolder
     from .plot import PlotError
     try:
         args = _parser().parse_args(argv)
     except _ArgError as e:
         print(f"error: run: {e}", file=sys.stderr)
         return 2
+    folder = None
     try:
         seconds = _number(args.seconds, "--seconds") if args.seconds is not None else None
         clock = _number(args.clock, "--clock", positive=True) if args.clock is not None else None
         limit = _number(args.budget_limit, "--budget-limit", positive=True)
+        keep = _count(args.max_violations, "--max-violations")
+        stop_after = _count(args.stop_after_violations, "--stop-after-violations", 1)
         if args.plot:
             from .plot import require_matplotlib
             require_matplotlib()
@@ -674,26 +746,34 @@ def main(argv: list[str]) -> int:
         core = choose_core(args.core)
         if args.bench:
             return _bench(args.bench, spec, image, trace, seconds, feeds, not args.no_timing, core)
+        folder = OutputFolder(Path(args.out))             # checked and locked before the run
         progress = Progress(seconds if seconds is not None else 0.0)
         try:
             run = run_board(spec, image, trace, seconds, feeds, progress, not args.no_timing,
-                            core)
+                            core, max_violations=keep, stop_after_violations=stop_after)
         finally:
             progress.close()
         text = summary(run, limit)
-        out = Path(args.out)
         try:
-            write_outputs(out, run, text)
+            write_outputs(folder.staging, run, text)
             if args.plot:
                 from .plot import plot_run
-                plot_run(run, out)
+                plot_run(run, folder.staging)
+            folder.commit()
         except OSError as e:
-            raise BoardRunError(f"--out {out}: {e.strerror or e}") from None
-    except (BoardRunError, BoardError, ImageError, SerialFeedError, PlotError, CoreError) as e:
+            raise BoardRunError(f"--out {args.out}: {e.strerror or e}") from None
+    except (BoardRunError, BoardError, ImageError, SerialFeedError, PlotError, CoreError,
+            OutputError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted (the output folder is as it was)", file=sys.stderr)
+        return 130
+    finally:
+        if folder is not None:
+            folder.close()
     print(text)
-    return 1 if run.result.violations or exceeded(run.report, limit) else 0
+    return 1 if failures(run, limit) else 0
 
 
 def _bench(runs_text: str, spec, image, trace, seconds, feeds, timing=True, core=None) -> int:

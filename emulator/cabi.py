@@ -22,6 +22,13 @@ RP_ROM_WRITE = 4    # a = address, b = value, c = region index
 RP_UNMAPPED = 5     # a = address, b = 0 read / 1 write (policy warn)
 RP_DEVICE = 32      # board devices' reports from here
 LG_INTERRUPT, LG_IDLE = 1, 2
+#: reports C holds before the run returns to hand them over (then goes on where it stopped), so a
+#: firmware that violates on every access costs bounded memory (our choice)
+REPORTS_FLUSH = 4096
+#: pages of predecoded instructions kept (about 110 KB each; a firmware uses a few): code on more
+#: pages than this is decoded each time it runs instead (random bytes run as code would
+#: otherwise cost up to 1.8 GB; our choice)
+DECODED_PAGES_KEPT = 512
 
 #: C names of the causes, index = position in the totals
 CAUSE_NAMES = tuple("C_" + c.upper() for c in ALL_CAUSES)
@@ -32,7 +39,7 @@ def c_constants() -> list[tuple[str, int]]:
     out = [(n, globals()[n]) for n in (
         "RK_PLAIN", "RK_ONCHIP", "RK_DEVICE", "OPF_FORBIDDEN_IN_SLOT", "OPF_FLUSH", "OPF_IDLE",
         "OPF_ILLEGAL", "OPF_NOP", "RP_SLOT", "RP_INTERLOCK", "RP_SERIAL", "RP_ROM_WRITE", "RP_UNMAPPED",
-        "RP_DEVICE", "LG_INTERRUPT", "LG_IDLE")]
+        "RP_DEVICE", "LG_INTERRUPT", "LG_IDLE", "REPORTS_FLUSH", "DECODED_PAGES_KEPT")]
     out += [(name, i) for i, name in enumerate(CAUSE_NAMES)]
     out.append(("NCAUSES", len(CAUSE_NAMES)))
     return out

@@ -391,6 +391,7 @@ class CCPU:
         self.on_device_report = None
         self.on_xf = None
         self.last_halt = None
+        self.halt_request = None          # (reason, detail): request_stop's, taken at the next report hand-over
         self.last_causes = None
         self.halt_pending = None
         self.breakpoints = _Breakpoints(self.m)
@@ -543,9 +544,29 @@ class CCPU:
     def run(self, max_cycles: int | None = None):
         if self._observers:
             return self._run_observed(max_cycles)
-        res = self.m.run(-1 if max_cycles is None else max_cycles)
-        self._drain()
-        return self._halted(res)
+        end = None if max_cycles is None else self.m.cycles + max_cycles
+        while True:
+            res = self.m.run(-1 if end is None else max(0, end - self.m.cycles))
+            self._drain()
+            if res is not None and res[0] == "reports":     # C's reports were full: handed over
+                if self.halt_request is not None:
+                    return self._stop_requested()
+                continue
+            if self.halt_request is not None and res is None:
+                return self._stop_requested()
+            return self._halted(res)
+
+    def request_stop(self, reason: str, detail: str = "") -> None:
+        """Stop the run at the next instruction boundary the reports reach Python at (a
+        violation handler asks for it); run() returns `reason`."""
+        self.halt_request = (reason, detail)
+
+    def _stop_requested(self):
+        reason, detail = self.halt_request
+        self.halt_request = None
+        pc = self.m.pc
+        self.last_halt = (reason, detail, pc, self.m.peek(pc))
+        return reason
 
     def step(self):
         res = self.m.step()
@@ -565,6 +586,8 @@ class CCPU:
                 left = -1 if end is None else max(0, end - before)
                 res = self.m.run(left, True)
                 self._drain()
+                if res is not None and res[0] == "reports":      # before the instruction ran
+                    continue
                 self._replay(pc, before)
                 if res is None:
                     return None

@@ -35,6 +35,12 @@ from __future__ import annotations
 
 import re
 
+#: addresses whose compiled handlers are kept (a firmware uses about a thousand; random bytes run
+#: as code would add about 2.4 KB each without end): past it the cache is emptied (our choice)
+CODE_CACHE_ENTRIES = 16384
+#: distinct handler sources kept compiled (most addresses share one)
+CODE_OBJECTS_KEPT = 4096
+
 from .decode import Decoded, ShortFloat, Target, decode
 from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
@@ -499,6 +505,12 @@ class CPU:
                 return self._halt("bus-error", str(e))
             if self._idle_at is not None:
                 self._log_idle()
+
+    def request_stop(self, reason: str, detail: str = "") -> None:
+        """Stop the run after the current instruction; run() returns `reason` (a violation
+        handler asks for it)."""
+        self.halt_pending = (reason, detail)
+        self._attention()
 
     def _halt(self, reason, detail=""):
         self.halt_pending = None
@@ -1053,6 +1065,7 @@ class CPU:
     def _compile(self, pc: int):
         """Decode the word at pc and build its handler; cached unless it came from a device."""
         bus = self.bus
+        self.pc_of_current_instruction = pc     # a fetch the bus reports is this instruction's
         region = bus.region_at(pc)
         word = bus.read(pc) if region is None or region.device is not None else bus.peek(pc)
         d = decode(word, pc)
@@ -1060,6 +1073,8 @@ class CPU:
         code = self._code_objs.get(src)
         if code is None:
             code = compile(src, f"<c3x 0x{pc:06x}>", "exec")
+            if len(self._code_objs) >= CODE_OBJECTS_KEPT:
+                self._code_objs.clear()
             self._code_objs[src] = code
         loc = {}
         exec(code, self._ns, loc)
@@ -1078,6 +1093,8 @@ class CPU:
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
                      (d, fetch))
         if region is not None and region.device is None:
+            if len(self.code) >= CODE_CACHE_ENTRIES:
+                self.code.clear()            # evicted whole: compiled again where run again
             self.code[pc] = entry
         return entry
 

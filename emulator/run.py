@@ -60,6 +60,21 @@ DEFAULT_MAX_CYCLES = 10_000_000
 #: default CLKIN (TMS320C31-33: 33.333 MHz; one instruction cycle is two CLKIN periods)
 DEFAULT_CLKIN_HZ = 33_333_333
 CLKIN_PER_CYCLE = 2            # SPRU031 / data sheet: H1 = CLKIN / 2
+#: CLKIN the C31's speed grades run at: up to 60 MHz (TMS320C31-60, the fastest of -33/-40/-50/-60;
+#: SPRS035).  The lower bound is our choice: 1 MHz, 33 times slower than the paper's board (the
+#: data sheet's longest CLKIN period was not at hand); it catches an MHz/Hz mix-up either way.
+CLKIN_MIN_HZ = 1e6
+CLKIN_MAX_HZ = 60e6
+
+
+def clkin_problem(hz) -> str | None:
+    """Why `hz` cannot be CLKIN (not a finite number, outside the parts' range), or None."""
+    if not isinstance(hz, (int, float)) or hz != hz or hz in (float("inf"), float("-inf")):
+        return f"{hz!r} is not a frequency"
+    if not CLKIN_MIN_HZ <= hz <= CLKIN_MAX_HZ:
+        return (f"{hz / 1e6:g} MHz is outside what C31 parts run at ({CLKIN_MIN_HZ / 1e6:g} to "
+                f"{CLKIN_MAX_HZ / 1e6:g} MHz)")
+    return None
 BOARD_RUNNER = "emulator.board_run"
 #: bare runs charge the timing model's cycles; --no-timing gives the table's base cycles
 BARE_TIMING = True
@@ -272,8 +287,9 @@ def _clock(args) -> float:
         hz = float(_int(args.clkin, "--clkin"))
     else:
         hz = float(DEFAULT_CLKIN_HZ)
-    if not hz > 0 or hz != hz or hz == float("inf"):
-        raise RunError("the clock (--clock / --clkin) must be a positive frequency")
+    problem = clkin_problem(hz)
+    if problem:
+        raise RunError(f"{'--clock' if args.clock is not None else '--clkin'}: {problem}")
     return hz
 
 

@@ -28,6 +28,7 @@ Settings (named; the documentation is silent, so these are choices):
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,6 +59,14 @@ TRACE_RELEASE_LAG_S = 1.0
 #: states of the regions with SWW/WTCNT of 0x808064, pipeline conflicts, the cache.  False counts
 #: the instruction table's base cycles only (hand-countable; the tests that count by hand use it).
 CHARGE_WAIT_STATES = True
+
+#: violations kept in full; the rest are counted by kind (the device and the message with its
+#: numbers taken out), so a runaway firmware costs bounded memory (our choice)
+MAX_VIOLATIONS_KEPT = 1000
+#: the CPU is stopped after this many violations (the run's halt reason VIOLATION_LIMIT): a
+#: firmware writing all over the I/O space or running in unmapped memory (our choice)
+STOP_AFTER_VIOLATIONS = 100_000
+VIOLATION_LIMIT = "violation-limit"
 
 #: halt reasons of CPU.run() that mean the firmware did something wrong (recorded as violations)
 _FAULT_HALTS = ("illegal", "bus-error", "swi", "break")
@@ -153,6 +162,11 @@ class RunResult:
     serial: dict[str, SerialStream] = field(default_factory=dict)
     leds: list[LedChange] = field(default_factory=list)
     violations: list[BoardViolation] = field(default_factory=list)
+    #: every violation, the kept ones included; and the ones not kept, counted by kind
+    violation_count: int = 0
+    violations_dropped: dict[str, int] = field(default_factory=dict)
+    #: the CPU's registers and PC when it halted (None when it ran to the end)
+    cpu_state: dict | None = None
 
 
 class OpenBus:
@@ -173,13 +187,22 @@ class OpenBus:
             self.ctx.violation(self.name, messages.open_write(addr, value))
 
 
+_NUMBERS = re.compile(r"0x[0-9A-Fa-f]+|[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
 class BoardContext:
     """The ctx every device sees (peripherals/context.py): sched, violation, set_line, analog."""
 
-    def __init__(self, sched: Scheduler):
+    def __init__(self, sched: Scheduler, keep: int = MAX_VIOLATIONS_KEPT,
+                 stop_after: int = STOP_AFTER_VIOLATIONS):
         self.sched = sched
         self.cpu: CPU | None = None
         self.violations: list[BoardViolation] = []
+        self.keep = keep
+        self.stop_after = stop_after
+        self.violation_count = 0
+        self.dropped: dict[str, int] = {}
+        self.on_limit = None              # called once when stop_after is reached
         self.lines: dict[str, bool] = {}
         self.line_pins: dict[str, list[int]] = {}    # line name -> INT pin numbers
         self.analog = lambda n: 0.0
@@ -192,8 +215,15 @@ class BoardContext:
     def violation_at(self, device_name: str, what: str, cycle: int, pc: int) -> None:
         """A violation stamped with the cycle and PC it happened at (the compiled core reports
         them after the fact)."""
-        self.violations.append(BoardViolation(cycle, cycle / self.sched.clock_hz,
-                                              pc & ADDRESS_MASK, device_name, what))
+        self.violation_count += 1
+        if len(self.violations) < self.keep:
+            self.violations.append(BoardViolation(cycle, cycle / self.sched.clock_hz,
+                                                  pc & ADDRESS_MASK, device_name, what))
+        else:
+            kind = f"{device_name}: {_NUMBERS.sub('#', what)}"
+            self.dropped[kind] = self.dropped.get(kind, 0) + 1
+        if self.violation_count == self.stop_after and self.on_limit is not None:
+            self.on_limit(f"{self.violation_count} violations")
 
     def set_line(self, line_name: str, level: bool) -> None:
         level = bool(level)
@@ -242,7 +272,9 @@ class Board:
 
     def __init__(self, spec: BoardSpec | str | Path = DEFAULT_BOARD, trace=None,
                  mode: str = "microprocessor", timing: bool = CHARGE_WAIT_STATES,
-                 core: str | None = None, log_conversions: bool = True):
+                 core: str | None = None, log_conversions: bool = True,
+                 max_violations: int = MAX_VIOLATIONS_KEPT,
+                 stop_after_violations: int = STOP_AFTER_VIOLATIONS):
         from emulator.core import CoreError, make_cpu, resolve
         if not isinstance(spec, BoardSpec):
             from .boardspec import BoardSpecError
@@ -258,11 +290,12 @@ class Board:
         self.spec = spec
         self.trace = _load_trace(trace, sensor_columns(spec))
         self.sched = Scheduler(spec.clock_hz)
-        self.ctx = ctx = BoardContext(self.sched)
+        self.ctx = ctx = BoardContext(self.sched, max_violations, stop_after_violations)
         self.bus = Bus(unmapped="error")
         # the CPU maps its own RAM blocks and peripheral bus (emulator.onchip)
         self.cpu = make_cpu(self.bus, self.sched, mode=mode, core=self.core)
         self.cpu.on_violation = lambda what: ctx.violation("cpu", what)
+        ctx.on_limit = lambda detail: self.cpu.request_stop(VIOLATION_LIMIT, detail)
         # bus.on_report: writes to the EPROM (its message names the region and the PC)
         self.bus.on_report = lambda msg: ctx.violation("bus", msg)
         if self.core == "c":
@@ -447,9 +480,14 @@ class Board:
                 for d in self.devices.values() if getattr(d, "KIND", None) == "led_port"
                 for c, v in d.log]
         leds.sort(key=lambda ch: ch.cycle)
+        state = None
+        if halt is not None:
+            from emulator.isa import REG_NAMES
+            state = {"pc": self.cpu.pc, **{n: self.cpu.reg(n) for n in REG_NAMES}}
         return RunResult(seconds, self.cpu.cycles, self.cpu.instructions, halt,
                          {n: self.serial(n) for n in self.uarts}, leds,
-                         list(self.ctx.violations))
+                         list(self.ctx.violations), self.ctx.violation_count,
+                         dict(self.ctx.dropped), state)
 
 
 def _serial_byte(uart: str, b: HostByte) -> SerialByte:

@@ -46,6 +46,7 @@ from .serialline import LineSettings
 from .usart8251 import Usart8251, UsartConfig
 
 from emulator.bus import ADDRESS_MASK as ADDRESS_MAX     # the C3x's 24-bit word addresses
+from emulator.run import CLKIN_MAX_HZ, clkin_problem       # the C31 parts' CLKIN range
 #: the C31's own peripheral registers and RAM blocks (no board device may decode them)
 C31_INTERNAL = (0x808000, 0x809FFF)
 C31_RAM_BLOCKS = (0x809800, 0x809FFF)
@@ -177,6 +178,8 @@ class _Table:
         v = self.get(key, "int" if integer else "float", default)
         if v is default and default is not _MISSING:
             return v
+        if v != v or v in (float("inf"), float("-inf")):
+            self.fail(f"must be a finite number, not {v}", key)
         if lo is not None and (v <= lo if lo_open else v < lo):
             self.fail(f"must be {'>' if lo_open else '>='} {lo}, not {v}", key)
         if hi is not None and v > hi:
@@ -437,7 +440,9 @@ def load_board(path: str | Path = DEFAULT_BOARD) -> BoardSpec:
     board.where = "[board]"
     name = board.get("name", "str")
     description = board.get("description", "str", "")
-    clkin = board.rate("clkin_hz", 100e6)
+    clkin = board.rate("clkin_hz", CLKIN_MAX_HZ)
+    if clkin_problem(clkin):
+        board.fail(clkin_problem(clkin), "clkin_hz")
     undriven = board.number("undriven_bits", 0, 1, 0, True)
     board.done()
 

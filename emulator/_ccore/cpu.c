@@ -10,7 +10,9 @@
 /* emulator/cpu.py */
 static const uint32_t IOF_IO[2] = {0x02, 0x20}, IOF_OUT[2] = {0x04, 0x40}, IOF_IN[2] = {0x08, 0x80};
 
-enum { H_NONE = 0, H_IDLE, H_ILLEGAL, H_BREAK, H_SWI, H_BUS_ERROR, H_STEPPED };
+/* H_REPORTS: not a halt; the reports are REPORTS_FLUSH long and the run returns to hand them
+ * over (Python drains them and runs on) */
+enum { H_NONE = 0, H_IDLE, H_ILLEGAL, H_BREAK, H_SWI, H_BUS_ERROR, H_STEPPED, H_REPORTS };
 
 static int board_read(Machine *m, int dev, uint32_t a, uint32_t *v);     /* devices.c */
 static void board_write(Machine *m, int dev, uint32_t a, uint32_t v);
@@ -28,6 +30,7 @@ static void report_full(Machine *m, int kind, int64_t a, int64_t b, int64_t c,
     Report *r = &m->reports[m->nreports++];
     r->kind = kind; r->cycle = m->s.now; r->pc = m->pc;   /* m->pc is the current instruction's */
     r->a = a; r->b = b; r->c = c; r->x = x; r->y = y; r->z = z;
+    if (m->nreports >= REPORTS_FLUSH && !m->halt_pending) { m->halt_pending = H_REPORTS; attention(m); }
 }
 
 static void report(Machine *m, int kind, int64_t a, int64_t b, int64_t c) {
@@ -419,11 +422,11 @@ static __attribute__((noinline)) const Op *get_op_slow(Machine *m, uint32_t pc, 
     uint32_t word = (r == NULL || r->kind != RK_PLAIN) ? bus_read(m, pc) : bus_peek(m, pc);
     Op *dst = tmp;
     if (r && r->kind == RK_PLAIN) {
-        if (!d) {
+        if (!d && m->decoded_pages < DECODED_PAGES_KEPT) {
             d = m->dpage[p] = calloc(PAGE_WORDS, sizeof(Op));
-            m->decoded_pages++;
+            if (d) m->decoded_pages++;
         }
-        dst = &d[pc & PAGE_MASK];
+        if (d) dst = &d[pc & PAGE_MASK];
     }
     if (predecode(m, pc, word, dst) < 0) fault_halt(m, H_ILLEGAL, "predecoder failed");
     return dst;
@@ -879,6 +882,7 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         }
         while (m->cycles < m->limit) {
             int k = step_one(m);
+            if (k == H_REPORTS && single) k = H_STEPPED;     /* the instruction is done */
             if (k) { m->fault = saved; return k; }
             if (single) { m->fault = saved; return H_STEPPED; }
         }
@@ -899,6 +903,8 @@ static int cpu_step(Machine *m) {
     check_interrupts(m);
     int k = H_NONE;
     if (!m->idle) k = step_one(m);
+    if (k == H_REPORTS) k = H_NONE;          /* CPU.step drains the reports after every step */
+    if (m->halt_pending == H_REPORTS) m->halt_pending = 0;
     m->fault = saved;
     return k;
 }

@@ -58,6 +58,8 @@
 #define RP_DEVICE 32  /* emulator.cabi */
 #define LG_INTERRUPT 1  /* emulator.cabi */
 #define LG_IDLE 2  /* emulator.cabi */
+#define REPORTS_FLUSH 0x1000  /* emulator.cabi */
+#define DECODED_PAGES_KEPT 0x200  /* emulator.cabi */
 #define C_BASE 0  /* emulator.cabi */
 #define C_BRANCH 1  /* emulator.cabi */
 #define C_REGISTER 2  /* emulator.cabi */

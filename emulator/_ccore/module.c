@@ -295,7 +295,8 @@ static PyObject *PyMachine_set_timing(PyMachine *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
-static const char *HALT_NAMES[] = {NULL, "idle", "illegal", "break", "swi", "bus-error", "stepped"};
+static const char *HALT_NAMES[] = {NULL, "idle", "illegal", "break", "swi", "bus-error", "stepped",
+                                   "reports"};
 
 static PyObject *halt_result(Machine *m, int k) {
     if (!k) Py_RETURN_NONE;

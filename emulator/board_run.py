@@ -315,6 +315,8 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
         elif board.trace is not None and seconds > board.trace.duration + TRACE_END_SLACK_S:
             raise BoardRunError(f"--seconds {seconds:g}: {board.trace.path} holds only "
                                 f"{board.trace.duration:g} s")
+        from peripherals.board import range_warnings
+        warnings = range_warnings(spec, board.trace)
         for uart, items, where in feeds:
             board.feed(uart, items, where=where)
         board.load(image)
@@ -323,6 +325,7 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
     except BoardError as e:
         raise BoardRunError(str(e)) from None
     report = meter.report(result, spec, seconds)
+    report["warnings"] = warnings
     uart1 = result.serial.get(SERIAL_BIN_UART)
     if uart1 is None:
         frames = decode_stream(b"", [])
@@ -675,6 +678,8 @@ def summary(run: BoardRun, limit: float = DEFAULT_BUDGET_LIMIT) -> str:
     else:
         lines.append("RMS error vs truth: the trace has no attitude truth" if run.frames
                      else "RMS error vs truth: no frames")
+    for w in rep.get("warnings", ()):
+        lines.append(f"warning: {w}")
     lines.append("budget: " + budget_line(rep))
     lat = rep["interrupt_latency"]
     if lat["count"]:

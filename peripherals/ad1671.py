@@ -80,6 +80,12 @@ def _transfer(range_name: str) -> tuple[float, float, float, float]:
     return bottom, lsb, bottom - 0.5 * lsb, over_at
 
 
+def otr_thresholds(range_name: str) -> tuple[float, float]:
+    """(at or below, at or above): the inputs for which the converter sets OTR (Table III)."""
+    _, _, under_at, over_at = _transfer(range_name)
+    return under_at, over_at
+
+
 def _scalar_code(v: float, bottom: float, lsb: float, under_at: float, over_at: float,
                  twos: bool) -> tuple[int, bool]:
     """volts_to_code of one finite float: the array form's float64 operations on a Python float

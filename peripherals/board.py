@@ -248,6 +248,41 @@ def sensor_columns(spec: BoardSpec) -> tuple[str, ...]:
     return tuple(names)
 
 
+def range_warnings(spec: BoardSpec, trace) -> list[str]:
+    """One line per trace column that goes beyond its converter's input range anywhere (AD1671
+    Table III: OTR set, the code clipped at 0 or 4095, as the chip does), with the first time and
+    the extreme value; [] when every sample is inside.  The devices convert what the multiplexer
+    passes, so this is what the firmware will see clipped."""
+    import numpy as np
+
+    from traces.cache import release_rows
+
+    from .ad1671 import RANGES, otr_thresholds
+    if trace is None:
+        return []
+    t0 = float(trace.t[0]) if TRACE_TIME_ORIGIN == "first-sample" else 0.0
+    out = []
+    for adc in spec.devices_of_kind("ad1671"):
+        rng = adc.config.range_name
+        under, over = otr_thresholds(rng)
+        mux = spec.devices.get(adc.refs.get("mux", ""))
+        muxes = [mux] if mux is not None else spec.devices_of_kind("adg506")
+        for m in muxes:
+            for inp in m.config.inputs.values():
+                if inp.sensor is None or inp.sensor not in trace.columns:
+                    continue
+                col = trace.columns[inp.sensor]
+                bad = np.flatnonzero((col <= under) | (col >= over))
+                if len(bad):
+                    lo, hi = float(col.min()), float(col.max())
+                    bottom, top = RANGES[rng]
+                    out.append(f"{inp.sensor} beyond {adc.name}'s {bottom:g}..{top:g} V input range"
+                               f" in {len(bad)} samples from t = {float(trace.t[bad[0]]) - t0:.6f}"
+                               f" s (min {lo:.4g} V, max {hi:.4g} V): clipped, OTR set")
+                release_rows(col, len(col))
+    return out
+
+
 def _load_trace(trace, columns=()):
     """The trace as the board needs it: `t` and the six voltages (always read and validated) and
     any other sensor column in `columns`, float64.  The truth columns are not read here (the front

@@ -54,9 +54,15 @@ INTERRUPT_PINS = ("INT0", "INT1", "INT2", "INT3")
 MEMORY_KINDS = ("eprom", "sram", "internal")
 DEVICE_KINDS = {cls.KIND: cls for cls in (Usart8251, BaudPort, Adg506, Ad1671, StatusPort, LedPort)}
 WAIT_STATES_MAX = 31
+#: a board file is at most this many bytes (our choice: the real ones are a few KiB; a larger file,
+#: or an endless one such as a FIFO or /dev/zero, is refused after reading this much)
+MAX_BOARD_BYTES = 1 << 20
 DEFAULT_BOARD = Path(__file__).with_name("boards") / "imu1996.toml"
 
 _NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
+#: a multiplexer input or status bit number: ASCII digits only ("\\d" would take other scripts'
+#: digits, so "\u0663" and "3" would both be input 3), short enough for int()
+_INDEX = re.compile(r"[0-9]{1,3}\Z")
 
 
 class BoardSpecError(Exception):
@@ -172,7 +178,12 @@ class _Table:
         }[kind]
         if not ok:
             self.fail(f"must be {_KIND_WORDS[kind]}, not {_tname(v)}", key)
-        return float(v) if kind == "float" else v
+        if kind == "float":
+            try:
+                return float(v)
+            except OverflowError:          # an integer beyond the range of a float
+                self.fail(f"must be a finite number, not an integer of {v.bit_length()} bits", key)
+        return v
 
     def number(self, key: str, lo=None, hi=None, default=_MISSING, integer=False, lo_open=False):
         v = self.get(key, "int" if integer else "float", default)
@@ -292,7 +303,7 @@ def _mux(t: _Table):
     inputs = {}
     tab = t.sub("inputs", {})
     for key in list(tab.data):
-        if not re.fullmatch(r"\d+", key) or not 0 <= int(key) < CHANNELS:
+        if not _INDEX.match(key) or not 0 <= int(key) < CHANNELS:
             tab.fail(f"an input number must be 0..{CHANNELS - 1}", key)
         it = tab.sub(key)
         sensor = it.get("sensor", "str", None)
@@ -331,7 +342,7 @@ def _status(t: _Table):
     bits = {}
     tab = t.sub("bits", {})
     for key in list(tab.data):
-        if not re.fullmatch(r"\d+", key) or not 0 <= int(key) < width:
+        if not _INDEX.match(key) or not 0 <= int(key) < width:
             tab.fail(f"a bit number must be 0..{width - 1}", key)
         bits[int(key)] = tab.get(key, "str")
     tab.done()
@@ -425,15 +436,26 @@ def load_board(path: str | Path = DEFAULT_BOARD) -> BoardSpec:
     """Read and validate a board file."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_BOARD_BYTES + 1)
     except OSError as e:
-        raise BoardSpecError(f"{path}: cannot read board file: {e.strerror}") from None
+        raise BoardSpecError(f"{path}: cannot read board file: {e.strerror or e}") from None
+    if len(raw) > MAX_BOARD_BYTES:
+        raise BoardSpecError(f"{path}: board file is larger than {MAX_BOARD_BYTES >> 20} MiB "
+                             f"(MAX_BOARD_BYTES)")
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise BoardSpecError(f"{path}: not UTF-8 text (byte offset {e.start})") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise BoardSpecError(f"{path}: TOML syntax error: {e}") from None
+    except ValueError as e:                # tomllib passes int()'s digit limit on as ValueError
+        raise BoardSpecError(f"{path}: TOML value error: {e}") from None
+    except RecursionError:                 # tomllib parses nested arrays/tables recursively
+        raise BoardSpecError(f"{path}: TOML syntax error: arrays or inline tables nested too "
+                             f"deeply") from None
 
     top = _Table(path, "top level", data)
     board = top.sub("board")

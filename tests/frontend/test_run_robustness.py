@@ -212,3 +212,30 @@ def test_both_cores_report_the_same_violations_of_a_runaway(tmp_path):
     assert len(vp) == len(vc) == 40
     assert vp == vc
     assert vp[0].pc == 0x700000 and "read of 0x700000" in vp[0].what
+
+
+def test_voltages_beyond_the_converter_range_are_warned_per_channel_with_the_first_time():
+    import dataclasses
+
+    import numpy as np
+
+    from traces import DEFAULT_TRACE
+    from traces.format import read_trace
+    tr = read_trace(DEFAULT_TRACE)
+    acc = np.array(tr.columns["acc_x"])
+    k = int(np.searchsorted(tr.t, tr.t[0] + 0.25))
+    acc[k:k + 3] = [7.0, 7.5, 7.0]                 # beyond +5 V on three samples from 0.25 s
+    gyro = np.array(tr.columns["gyro_z"])
+    gyro[-1] = -6.0                                # and one at the very end
+    bent = dataclasses.replace(tr, columns={**tr.columns, "acc_x": acc, "gyro_z": gyro})
+    spec = board_run.board_spec(None, None)
+    image = board_run.load_program(board_run._parser().parse_args([]), spec)
+    run = board_run.run_board(spec, image, bent, 0.5)
+    w = run.report["warnings"]
+    assert len(w) == 2
+    assert w[0].startswith("acc_x beyond adc's") and "in 3 samples from t = 0.250000 s" in w[0]
+    assert "max 7.5 V" in w[0] and "clipped, OTR set" in w[0]
+    assert w[1].startswith("gyro_z beyond") and "in 1 samples" in w[1] and "min -6 V" in w[1]
+    assert "warning: acc_x beyond" in board_run.summary(run)
+    clean = board_run.run_board(spec, image, tr, 0.1)
+    assert clean.report["warnings"] == []

@@ -5,6 +5,7 @@
   run    run an image: --bare on flat memory, or on the board   (emulator.run.main)
   golden check/record golden traces           (emulator.golden.main)
   bench  benchmarks                           (emulator.bench.main)
+  batch  many board runs, one report          (emulator.batch.main)
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ COMMANDS = {
     "run": ("emulator.run", "run an image (--bare, or on the IMU board)"),
     "golden": ("emulator.golden", "check or record the golden traces"),
     "bench": ("emulator.bench", "print emulator speed figures"),
+    "batch": ("emulator.batch", "many board runs (traces x boards x programs x draws), one report"),
 }
 
 

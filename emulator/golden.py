@@ -313,6 +313,39 @@ def run_trace(name: str, seconds: float | None, image, spec, core: str | None = 
         raise GoldenError(f"{name}: {e}") from None
 
 
+def check_one(task: dict) -> dict:
+    """Run one standard trace and compare it with its golden file (in a worker of `check`)."""
+    from .board_run import board_spec
+    name = task["name"]
+    try:
+        want = read(Path(task["path"]))
+        full_s = want.seconds
+        run_s = full_s if task["seconds"] is None else task["seconds"]
+        run = run_trace(name, run_s, task["image"], board_spec(None, None), task["core"])
+    except GoldenError as e:
+        return {"name": name, "error": str(e).removeprefix(f"{name}: ")}
+    got = from_run(run, name, run_s)
+    if run_s < full_s:
+        want, got = prefix(want, run_s), prefix(got, run_s)
+    span = f"{run_s:g} s" + (f" of {full_s:g}" if run_s < full_s else "")
+    return {"name": name, "diff": first_difference(want, got), "bytes": len(got.serial),
+            "ticks": len(got.ticks), "span": span, "want_image": want.image,
+            "got_image": got.image}
+
+
+def _jobs(text: str | None, n: int) -> int:
+    import os
+    if text is None:
+        return max(1, min(n, os.cpu_count() or 1))
+    try:
+        v = int(text)
+    except ValueError:
+        raise GoldenError(f"--jobs: {text!r} is not a whole number") from None
+    if v < 1:
+        raise GoldenError("--jobs must be >= 1")
+    return min(v, max(1, n))
+
+
 def _parser():
     from .board_run import _Parser
     from .core import add_option
@@ -325,6 +358,7 @@ def _parser():
     p.add_argument("--seconds", metavar="S",
                    help="record: seconds per trace (default: the whole trace); check: compare "
                         "only the first S seconds with the file's beginning")
+    p.add_argument("--jobs", metavar="N", help="check: traces run at once (default: every core)")
     add_option(p)
     return p
 
@@ -363,29 +397,39 @@ def main(argv: list[str]) -> int:
                 print(f"{name}: recorded {len(g.serial)} bytes, {len(g.ticks)} ticks over "
                       f"{g.seconds:g} s -> {path}")
             return 0
-        failed = 0
         wanted = [(name, read(golden_path(directory, name))) for name in names]
         for name, want in wanted:
             if seconds is not None and seconds > want.seconds:
                 raise GoldenError(f"--seconds {seconds:g}: {golden_path(directory, name)} holds "
                                   f"only {want.seconds:g} s")
-            full_s = want.seconds
-            run_s = full_s if seconds is None else seconds
-            run = run_trace(name, run_s, image, spec, core)
-            got = from_run(run, name, run_s)
-            if run_s < full_s:
-                want, got = prefix(want, run_s), prefix(got, run_s)
-            diff = first_difference(want, got)
-            span = f"{run_s:g} s" + (f" of {full_s:g}" if run_s < full_s else "")
-            if diff is None:
-                print(f"{name}: ok ({len(got.serial)} bytes, {len(got.ticks)} ticks, {span}, "
+        tasks = [{"key": name, "index": k, "name": name, "path": str(golden_path(directory, name)),
+                  "seconds": seconds, "image": image, "core": core}
+                 for k, (name, _) in enumerate(wanted)]
+        results = {}
+        jobs = _jobs(args.jobs, len(tasks))
+        if jobs > 1:                     # the batch machinery: every trace in parallel
+            from .batch import _pool_rounds
+            _pool_rounds(tasks, jobs, lambda r: results.__setitem__(r["name"], r),
+                         fn=check_one, failed_row=lambda t, why: {"name": t["name"],
+                                                                  "error": why})
+        else:
+            for t in tasks:
+                results[t["name"]] = check_one(t)
+        failed = 0
+        for name, _ in wanted:                       # reported in the order asked for
+            r = results[name]
+            if "error" in r:
+                raise GoldenError(f"{name}: {r['error']}")
+            if r["diff"] is None:
+                print(f"{name}: ok ({r['bytes']} bytes, {r['ticks']} ticks, {r['span']}, "
                       f"{core} core)")
                 continue
             failed += 1
-            print(f"{name}: DIFFERS from {golden_path(directory, name)} ({core} core)\n{diff}")
-            if want.image and want.image != got.image:
-                print(f"  note: recorded with image {want.image[:12]}, now running "
-                      f"{got.image[:12]} (firmware changed? re-record if intended: "
+            print(f"{name}: DIFFERS from {golden_path(directory, name)} ({core} core)\n"
+                  f"{r['diff']}")
+            if r["want_image"] and r["want_image"] != r["got_image"]:
+                print(f"  note: recorded with image {r['want_image'][:12]}, now running "
+                      f"{r['got_image'][:12]} (firmware changed? re-record if intended: "
                       f"python -m emulator golden record {name})")
         print(f"{len(wanted) - failed} of {len(wanted)} golden traces match")
         return 1 if failed else 0

@@ -678,9 +678,21 @@ def run_batch(tasks, out: Path, jobs: int | None = None, scheduler: str | None =
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+    from .board_run import _write_atomic
+    _write_atomic(path, text.encode("utf-8"))
+
+
+def parse_jobs(text: str | None, tasks: int) -> int:
+    """--jobs: worker processes (default: every core), never more than the tasks."""
+    if text is None:
+        return max(1, min(tasks, os.cpu_count() or 1))
+    try:
+        v = int(text)
+    except ValueError:
+        raise BatchError(f"--jobs: {text!r} is not a whole number") from None
+    if v < 1:
+        raise BatchError("--jobs must be >= 1")
+    return min(v, max(1, tasks))
 
 
 def main(argv: list[str]) -> int:
@@ -694,14 +706,7 @@ def main(argv: list[str]) -> int:
     try:
         spec = spec_from_args(args)
         spec.core = choose(spec.core)
-        jobs = None
-        if args.jobs is not None:
-            try:
-                jobs = int(args.jobs)
-            except ValueError:
-                raise BatchError(f"--jobs: {args.jobs!r} is not a whole number") from None
-            if jobs < 1:
-                raise BatchError("--jobs must be >= 1")
+        parse_jobs(args.jobs, 1)                  # checked before anything runs
         if args.jobs is not None and args.scheduler:
             raise BatchError("give --jobs or --scheduler, not both")
         if args.plot:
@@ -713,7 +718,8 @@ def main(argv: list[str]) -> int:
         if out.is_symlink():
             raise BatchError(f"--out {out}: is a symbolic link (not followed)")
         tasks = plan(spec, args.golden_dir)
-        rows = run_batch(tasks, out, jobs, args.scheduler, args.keep_outputs, args.plot)
+        rows = run_batch(tasks, out, parse_jobs(args.jobs, len(tasks)), args.scheduler,
+                         args.keep_outputs, args.plot)
     except (BatchError, BoardRunError, CoreError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -333,19 +333,6 @@ def check_one(task: dict) -> dict:
             "got_image": got.image}
 
 
-def _jobs(text: str | None, n: int) -> int:
-    import os
-    if text is None:
-        return max(1, min(n, os.cpu_count() or 1))
-    try:
-        v = int(text)
-    except ValueError:
-        raise GoldenError(f"--jobs: {text!r} is not a whole number") from None
-    if v < 1:
-        raise GoldenError("--jobs must be >= 1")
-    return min(v, max(1, n))
-
-
 def _parser():
     from .board_run import _Parser
     from .core import add_option
@@ -406,7 +393,11 @@ def main(argv: list[str]) -> int:
                   "seconds": seconds, "image": image, "core": core}
                  for k, (name, _) in enumerate(wanted)]
         results = {}
-        jobs = _jobs(args.jobs, len(tasks))
+        from .batch import BatchError, parse_jobs
+        try:
+            jobs = parse_jobs(args.jobs, len(tasks))
+        except BatchError as e:
+            raise GoldenError(str(e)) from None
         if jobs > 1:                     # the batch machinery: every trace in parallel
             from .batch import _pool_rounds
             _pool_rounds(tasks, jobs, lambda r: results.__setitem__(r["name"], r),

@@ -35,7 +35,8 @@ Written into --out (default DEFAULT_OUT):
   junit.xml   one test case per run: failed on a violation, a halt, an over-budget tick, no tick,
               a golden difference, or a lost worker
   plots       with --plot: histograms of the worst tick and the RMS errors (matplotlib)
-  runs/KEY/   the run's own output files, with --keep-outputs
+  runs/KEY/   the run's own output files, with --keep-outputs (and a generated run's trace,
+              KEPT_TRACE: otherwise generated traces live only in the worker's memory)
 Exit status: 0 every run clean, 1 a run failed (the first few are listed), 2 a bad SPEC or
 option (before anything runs), 130 Ctrl-C (runs.csv keeps what finished).
 
@@ -69,6 +70,8 @@ RUN_COLUMNS = ("key", "index", "trace", "seed", "board", "program", "defines", "
 SPEC_KEYS = {"traces", "boards", "images", "firmware", "defines", "generate", "seconds",
              "budget_limit", "golden", "timing", "core"}
 GENERATE_KEYS = {"profile", "seeds", "seconds"}
+#: with --keep-outputs, a generated run's trace is written here in its folder
+KEPT_TRACE = "trace.csv.gz"
 #: failed runs listed on the terminal and in summary.txt
 SHOW_FAILED = 10
 #: tries of a run whose worker died (the first and one more)
@@ -343,6 +346,9 @@ def run_task(task: dict) -> dict:
     if task["keep"]:
         out = Path(task["keep"])
         write_outputs(out, run, summary(run, task["limit"]))
+        if gen is not None:                  # the drawn trace too, as `traces generate` writes it
+            from traces.generate import generate
+            generate(gen["profile"], out / KEPT_TRACE, gen["seed"], gen["seconds"])
         row["outputs"] = str(out)
     row.update(failed=int(bool(bad)), reason="; ".join(bad))
     row["wall_s"] = f"{time.monotonic() - t_wall:.3f}"

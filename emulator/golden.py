@@ -52,6 +52,9 @@ GOLDEN_DIR = Path(__file__).resolve().parents[1] / "traces" / "golden"
 PREFIX_MARGIN_S = 0.02
 SUFFIX = ".golden.gz"
 PLAIN_SUFFIX = ".golden"
+#: the largest golden file read, uncompressed: a 3-hour trace's is about 250 MB (our choice; a
+#: gzip bomb or an endless file stops here)
+MAX_GOLDEN_BYTES = 512 << 20
 #: bytes of context shown around a difference when its frame cannot be decoded
 CONTEXT_BYTES = 8
 
@@ -152,9 +155,11 @@ def read(path: Path) -> Golden:
         if plain.is_file():
             path = plain
     try:
-        data = path.read_bytes()
-        if path.name.endswith(".gz"):
-            data = gzip.decompress(data)
+        with (gzip.open(path, "rb") if path.name.endswith(".gz") else open(path, "rb")) as f:
+            data = f.read(MAX_GOLDEN_BYTES + 1)
+        if len(data) > MAX_GOLDEN_BYTES:
+            raise GoldenError(f"{path}: larger than {MAX_GOLDEN_BYTES:,} bytes (uncompressed): "
+                              f"not a golden file")
         text = data.decode("utf-8")
     except FileNotFoundError:
         raise GoldenError(f"{path}: no golden file (record it: python -m emulator golden "

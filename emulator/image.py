@@ -302,13 +302,37 @@ def read_file_bytes(path, limit: int = MAX_BINARY_FILE_BYTES, hex_limit: int | N
         raise ImageError(f"cannot read file: {e.strerror}", path) from None
 
 
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+_UMASK = _umask()
+
+
 def write_file_bytes(path, data: bytes) -> None:
+    """The whole file written beside `path` and renamed over it: an interrupted or failed write
+    leaves the old file (a symlink at `path` is replaced, not followed)."""
+    import tempfile
     path = _check_path_arg(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    name = None
     try:
-        with open(path, "wb") as f:
+        fd, name = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", dir=folder)
+        with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(name, 0o666 & ~_UMASK)
+        os.replace(name, path)
+        name = None
     except OSError as e:
         raise ImageError(f"cannot write file: {e.strerror}", path) from None
+    finally:
+        if name is not None:
+            try:
+                os.unlink(name)
+            except OSError:
+                pass
 
 
 # -- raw binary ---------------------------------------------------------------------------------

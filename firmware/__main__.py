@@ -3,4 +3,8 @@ import sys
 
 from firmware.build import main
 
-sys.exit(main())
+try:
+    sys.exit(main())
+except KeyboardInterrupt:                 # build writes whole files and renames: nothing half-done
+    print("interrupted", file=sys.stderr)
+    sys.exit(130)

@@ -190,3 +190,20 @@ def test_firmware_build_bad_board(tmp_path, capsys):
                  str(tmp_path / "none.toml")]) == 2
     assert _one_clean_line(capsys.readouterr().err) == \
         f"firmware build: {tmp_path / 'none.toml'}: no such board file"
+
+
+def test_asm_output_is_replaced_whole_and_a_symlink_is_not_followed(tmp_path):
+    import subprocess
+    import sys
+    src = tmp_path / "ok.asm"
+    src.write_text("        .text\nstart:  ldi 1, r0\n        idle\n")
+    victim = tmp_path / "victim.bin"
+    victim.write_bytes(b"keep")
+    out = tmp_path / "prog.out"
+    out.symlink_to(victim)
+    p = subprocess.run([sys.executable, "-m", "emulator", "asm", str(src), "-o", str(out)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert victim.read_bytes() == b"keep"
+    assert not out.is_symlink() and out.stat().st_size > 0
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".prog.out.")]

@@ -157,3 +157,19 @@ def test_on_a_dask_cluster_the_same_rows(two_jobs, tmp_path):
         assert batch.main([_spec(tmp_path, SPEC), "--out", str(dout), "--scheduler",
                            cluster.scheduler_address]) == 0
     assert _strip(_rows(dout)) == _strip(_rows(out))
+
+
+def test_keep_outputs_writes_each_runs_files_and_the_drawn_trace(tmp_path):
+    from traces.format import read_trace
+    from traces.generate import generate_trace
+    out = tmp_path / "o"
+    assert batch.main(["--generate", "robot:5:51", "--seconds", "0.5", "--out", str(out),
+                       "--keep-outputs", "--jobs", "1"]) == 0
+    row = _rows(out)[0]
+    folder = Path(row["outputs"])
+    assert folder == out / "runs" / row["key"]
+    assert (folder / "summary.txt").is_file() and (folder / "frames.csv").is_file()
+    kept = read_trace(folder / batch.KEPT_TRACE)
+    drawn = generate_trace("robot", 5, 51)
+    assert len(kept.t) == len(drawn.t)
+    assert abs(kept.columns["acc_x"][:1000] - drawn.columns["acc_x"][:1000]).max() < 1e-5

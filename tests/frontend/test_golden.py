@@ -205,3 +205,12 @@ def test_shipped_golden_one_byte_change_on_a_copy(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "byte offset 100" in out and f"expected 0x{new:02X}" in out
     assert "got frame:      offset 76: counter 2" in out
+
+
+def test_a_golden_file_past_the_size_cap_is_refused(tmp_path, monkeypatch):
+    import gzip as _gzip
+    monkeypatch.setattr(golden, "MAX_GOLDEN_BYTES", 1000)
+    p = tmp_path / "bomb.golden.gz"
+    p.write_bytes(_gzip.compress(b"\0" * 100_000))
+    with pytest.raises(golden.GoldenError, match="larger than 1,000 bytes"):
+        golden.read(p)

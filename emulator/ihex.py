@@ -84,13 +84,21 @@ def write_hex(image: Image, path) -> None:
     write_file_bytes(path, hex_text(image).encode("ascii"))
 
 
+#: bytes per block of the reader's store (a multiple of the word size; our choice)
+HEX_BLOCK = 1 << 16
+
+
 def read_hex(data: bytes, path: str) -> Image:
     """Parse Intel HEX text (convention in the module docstring) into an Image."""
     def err(msg: str, line: int) -> ImageError:
         return ImageError(msg, path, line=line)
 
-    byte_values: dict[int, int] = {}
-    byte_lines: dict[int, int] = {}
+    import numpy as np
+    # the bytes given so far and the line that gave each (0: not given), in blocks of HEX_BLOCK
+    # bytes made when first written: a sparse image costs its blocks, a full one (64 M bytes)
+    # about 320 MB, never a Python object per byte
+    blocks: dict[int, tuple] = {}
+    limit = ADDRESS_SPACE_WORDS * BYTES_PER_WORD
     base = 0
     entry = None
     entry_line = None
@@ -129,14 +137,32 @@ def read_hex(data: bytes, path: str) -> Image:
         offset = (rec[1] << 8) | rec[2]
         payload = rec[4:-1]
         if rtype == REC_DATA:
-            for k, b in enumerate(payload):
-                a = base + offset + k
-                old = byte_values.get(a)
-                if old is not None and old != b:
-                    raise err(f"byte address 0x{a:X} (word 0x{a // 4:X}) is given 0x{b:02X} here "
-                              f"but 0x{old:02X} on line {byte_lines[a]}", lineno)
-                byte_values[a] = b
-                byte_lines[a] = lineno
+            a0, n = base + offset, len(payload)
+            if n == 0:
+                continue
+            if a0 + n > limit:
+                w = max(a0, limit) // BYTES_PER_WORD
+                raise err(f"word address 0x{w:X} is outside the 24-bit C3x address space", lineno)
+            new = np.frombuffer(payload, dtype=np.uint8)
+            done = 0
+            while done < n:
+                a = a0 + done
+                b, lo = divmod(a, HEX_BLOCK)
+                take = min(n - done, HEX_BLOCK - lo)
+                if b not in blocks:
+                    blocks[b] = (np.zeros(HEX_BLOCK, dtype=np.uint8),
+                                 np.zeros(HEX_BLOCK, dtype=np.uint32))
+                vals, lines = blocks[b]
+                part = new[done:done + take]
+                clash = (lines[lo:lo + take] != 0) & (vals[lo:lo + take] != part)
+                if clash.any():
+                    k = int(np.argmax(clash))
+                    raise err(f"byte address 0x{a + k:X} (word 0x{(a + k) // 4:X}) is given "
+                              f"0x{part[k]:02X} here but 0x{vals[lo + k]:02X} on line "
+                              f"{lines[lo + k]}", lineno)
+                vals[lo:lo + take] = part
+                lines[lo:lo + take] = lineno
+                done += take
         elif rtype == REC_EOF:
             if count:
                 raise err(f"end-of-file record with {count} data bytes: expected 0", lineno)
@@ -166,26 +192,30 @@ def read_hex(data: bytes, path: str) -> Image:
         raise err("missing end-of-file record (type 01): the file may be truncated",
                   last_line)
 
-    words: dict[int, int] = {}
-    for a in sorted(byte_values):
-        w = a // BYTES_PER_WORD
-        if w in words:
-            continue
-        group = [byte_values.get(w * BYTES_PER_WORD + k) for k in range(BYTES_PER_WORD)]
-        if None in group:
-            raise err(f"byte address 0x{a:X} gives only part of word 0x{w:X}: each 32-bit word "
-                      f"needs all 4 bytes at byte addresses 4*W..4*W+3", byte_lines[a])
-        if w >= ADDRESS_SPACE_WORDS:
-            raise err(f"word address 0x{w:X} is outside the 24-bit C3x address space",
-                      byte_lines[a])
-        words[w] = int.from_bytes(bytes(group), "little")
-
     sections: list[Section] = []
-    for w in sorted(words):
-        if sections and sections[-1].address + len(sections[-1].words) == w:
-            sections[-1].words.append(words[w])
-        else:
-            sections.append(Section(f".hex{len(sections)}", w, [words[w]]))
+    for b in sorted(blocks):
+        vals, lines = blocks[b]
+        groups = (lines != 0).reshape(-1, BYTES_PER_WORD)
+        partial = np.flatnonzero(groups.any(axis=1) & ~groups.all(axis=1))
+        if len(partial):
+            k = int(partial[0])
+            a = b * HEX_BLOCK + k * BYTES_PER_WORD + int(np.argmax(groups[k]))
+            w = a // BYTES_PER_WORD
+            raise err(f"byte address 0x{a:X} gives only part of word 0x{w:X}: each 32-bit word "
+                      f"needs all 4 bytes at byte addresses 4*W..4*W+3",
+                      int(lines[a - b * HEX_BLOCK]))
+        full = np.flatnonzero(groups.all(axis=1))
+        if not len(full):
+            continue
+        words = vals.view("<u4")
+        w_base = b * HEX_BLOCK // BYTES_PER_WORD
+        for run in np.split(full, np.flatnonzero(np.diff(full) != 1) + 1):
+            w0 = w_base + int(run[0])
+            ws = words[int(run[0]):int(run[-1]) + 1].tolist()
+            if sections and sections[-1].address + len(sections[-1].words) == w0:
+                sections[-1].words.extend(ws)
+            else:
+                sections.append(Section(f".hex{len(sections)}", w0, ws))
     image = Image(sections, {}, entry, path)
     check_loaded(image, entry_line=entry_line)
     return image

@@ -50,6 +50,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import gc
 import glob
 import hashlib
 import io
@@ -304,7 +305,16 @@ def plan(spec: Spec, golden_dir: Path | None = None) -> list[dict]:
 # one run (in a worker)
 # ---------------------------------------------------------------------------------------------
 def run_task(task: dict) -> dict:
-    """Run one task (plan's dict) and return its runs.csv row (a dict of RUN_COLUMNS)."""
+    """Run one task (plan's dict) and return its runs.csv row (a dict of RUN_COLUMNS).  The
+    board's machine is freed before the next task (its callbacks make a cycle the collector
+    would reach only now and then, holding megabytes each time)."""
+    try:
+        return _run_task(task)
+    finally:
+        gc.collect()
+
+
+def _run_task(task: dict) -> dict:
     from .board_run import (BoardRunError, board_spec, failures, rms_errors, summary,
                             write_outputs)
     t_wall = time.monotonic()

@@ -330,6 +330,9 @@ def check_one(task: dict) -> dict:
     except GoldenError as e:
         return {"name": name, "error": str(e).removeprefix(f"{name}: ")}
     got = from_run(run, name, run_s)
+    del run
+    import gc
+    gc.collect()                         # the board's machine, before the next trace (batch.run_task)
     if run_s < full_s:
         want, got = prefix(want, run_s), prefix(got, run_s)
     span = f"{run_s:g} s" + (f" of {full_s:g}" if run_s < full_s else "")

@@ -71,11 +71,28 @@ static void machine_free(Machine *m) {
     free(m);
 }
 
+/* The callbacks (the predecoder, the event handler) reach back to the CCPU that owns this
+ * machine: a cycle only the garbage collector can break, so the type takes part in it. */
+static int PyMachine_traverse(PyMachine *self, visitproc visit, void *arg) {
+    Py_VISIT(self->predecoder);
+    Py_VISIT(self->event_cb);
+    Py_VISIT(self->keep);
+    return 0;
+}
+
+static int PyMachine_clear(PyMachine *self) {
+    if (self->m) { self->m->py_predecode = NULL; self->m->py_event = NULL; }
+    Py_CLEAR(self->predecoder);
+    Py_CLEAR(self->event_cb);
+    Py_CLEAR(self->keep);
+    return 0;
+}
+
 static void PyMachine_dealloc(PyMachine *self) {
+    PyObject_GC_UnTrack(self);
+    PyMachine_clear(self);
     machine_free(self->m);
-    Py_XDECREF(self->predecoder);
-    Py_XDECREF(self->event_cb);
-    Py_XDECREF(self->keep);
+    self->m = NULL;
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -911,7 +928,9 @@ static PyTypeObject PyMachineType = {
     PyVarObject_HEAD_INIT(NULL, 0)
     .tp_name = "emulator._c31.Machine",
     .tp_basicsize = sizeof(PyMachine),
-    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC,
+    .tp_traverse = (traverseproc)PyMachine_traverse,
+    .tp_clear = (inquiry)PyMachine_clear,
     .tp_new = PyType_GenericNew,
     .tp_init = (initproc)PyMachine_init,
     .tp_dealloc = (destructor)PyMachine_dealloc,

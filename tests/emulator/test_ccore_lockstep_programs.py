@@ -79,3 +79,15 @@ def test_firmware_on_the_board_tick_by_tick():
     assert len(rp.serial["uart1"]) >= 19 * 38 * 10         # 20 frames of 38 bytes a second
     assert rp.serial == rc.serial
     assert rp.leds == rc.leds and rp.violations == rc.violations == []
+
+
+def test_a_machine_is_freed_by_the_collector():
+    """The machine's callbacks reach back to its CPU (a cycle): the collector must free it."""
+    import gc
+    import weakref
+    cpu = _kernel("int", True, 0, "c", 10)
+    ref = weakref.ref(cpu)
+    assert cpu.m in gc.get_objects()          # the machine object is tracked by the collector
+    del cpu
+    gc.collect()
+    assert ref() is None

@@ -28,12 +28,15 @@ EXIT_ERROR = 2
 
 def fmt_short_float(bits: int) -> str:
     """Shortest decimal that converts back to exactly `bits` (C3x 16-bit float)."""
-    from .fpu import double_to_short, short_to_double
+    from .fpu import FloatRangeError, double_to_short, short_to_double
     v = short_to_double(bits)
     for digits in range(1, 18):
         s = f"{v:.{digits}g}"
-        if double_to_short(float(s)) == bits:
-            break
+        try:
+            if double_to_short(float(s)) == bits:
+                break
+        except FloatRangeError:            # 255.94 to one digit is 3e+02: beyond the format
+            continue
     if "e" not in s and "." not in s:
         s += ".0"
     return s

@@ -38,6 +38,7 @@ decoding adds no scheduler event.
 """
 from __future__ import annotations
 
+import re
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 from fractions import Fraction
@@ -61,6 +62,14 @@ HOST_OVERSAMPLING = 16
 HOST_DECODES_LAZILY = True
 #: a line keeps at most this many steps before it forgets those its reader has passed
 LINE_HISTORY_STEPS = 1024
+#: a receive feed file is at most this many bytes (our choice: a `time_s byte` line is about 16
+#: bytes, so 16 MiB is about a million bytes of host traffic, over 15 minutes of continuous
+#: 9600-baud data, while the parsed list (about 200 bytes an item) stays under 1 GiB even for the
+#: shortest lines; a larger file, or an endless one such as a FIFO or /dev/zero, is refused)
+MAX_FEED_BYTES = 16 << 20
+#: a feed time's decimal exponent is within +-this (our choice: far beyond any tick or run
+#: length; Fraction("1e999999999") would otherwise build a billion-digit integer)
+MAX_FEED_TIME_EXPONENT = 1000
 
 
 class SerialFeedError(ValueError):
@@ -635,25 +644,47 @@ class HostEnd:
         return bytes(b.value for b in self.received)
 
 
+#: the exponent of a decimal time (\d: Fraction takes any script's digits, and so does this)
+_FEED_EXPONENT = re.compile(r"[eE][-+]?([\d_]+)\Z")
+
+
+def _exponent_too_large(digits: str) -> bool:
+    digits = digits.replace("_", "").lstrip("0")
+    return (len(digits) > len(str(MAX_FEED_TIME_EXPONENT))
+            or int(digits or "0") > MAX_FEED_TIME_EXPONENT)
+
+
 def read_feed_file(path: str | Path) -> list[tuple[Fraction, int]]:
     """Read a receive feed: one `time_s byte` pair a line (byte decimal or 0xNN), `#` comments.
     Times are read exactly (decimal strings as Fractions; HostTransmitter.feed puts them on the
     tick grid).  Errors name the file and line (SerialFeedError)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_FEED_BYTES + 1)
     except OSError as e:
-        raise SerialFeedError(f"{path}: cannot read: {e.strerror}") from None
+        raise SerialFeedError(f"{path}: cannot read: {e.strerror or e}") from None
+    if len(data) > MAX_FEED_BYTES:
+        raise SerialFeedError(f"{path}: feed file is larger than {MAX_FEED_BYTES >> 20} MiB "
+                              f"(MAX_FEED_BYTES)")
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise SerialFeedError(f"{path}: not UTF-8 text (byte offset {e.start})") from None
     items = []
-    for no, raw in enumerate(text.splitlines(), 1):
+    # lines end at LF, CR LF or CR (str.splitlines would also break at \v, \f, \x1c.., \x85,
+    # \u2028, and the line numbers in messages would disagree with an editor's)
+    for no, raw in enumerate(re.split(r"\r\n?|\n", text), 1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
         parts = line.split()
         if len(parts) != 2:
             raise SerialFeedError(f"{path}:{no}: expected 'time_s byte', got {raw.strip()!r}")
+        exp = _FEED_EXPONENT.search(parts[0])
+        if exp and _exponent_too_large(exp.group(1)):
+            raise SerialFeedError(f"{path}:{no}: bad time {parts[0]!r}: the exponent is beyond "
+                                  f"+-{MAX_FEED_TIME_EXPONENT} (MAX_FEED_TIME_EXPONENT)")
         try:
             t = Fraction(parts[0])
         except (ValueError, ZeroDivisionError):

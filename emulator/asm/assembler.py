@@ -18,6 +18,7 @@ MAX_SOURCE_BYTES; MAX_SECTION_WORDS is the C3x address space itself.
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 
 from emulator.bus import ADDRESS_MASK
@@ -315,7 +316,7 @@ class _Assembler:
         depth_at_entry = len(self.cond)
         excess_at_entry = self.cond_excess
         try:
-            for lineno, raw in enumerate(text.splitlines(), 1):
+            for lineno, raw in enumerate(source_lines(text), 1):
                 line = SrcLine(filename, lineno, raw, len(self.lines))
                 self.lines.append(line)
                 try:
@@ -858,6 +859,19 @@ def pack_string(data: list[int]) -> list[int]:
             chunk = chunk[::-1]
         out.append(chunk[0] << 24 | chunk[1] << 16 | chunk[2] << 8 | chunk[3])
     return out
+
+
+_LINE_BREAK = re.compile(r"\r\n?|\n")
+
+
+def source_lines(text: str) -> list[str]:
+    """The lines of a source: they end at LF, CR LF or CR (what editors count), not at the other
+    characters str.splitlines also breaks at (\\v, \\f, \\x1c-\\x1e, \\x85, \\u2028, \\u2029),
+    so that the line numbers in messages are the ones an editor shows."""
+    lines = _LINE_BREAK.split(text)
+    if lines and lines[-1] == "":          # a final line break ends the last line
+        lines.pop()
+    return lines
 
 
 def read_source(path: str) -> tuple[str, str | None]:

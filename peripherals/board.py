@@ -279,7 +279,7 @@ def range_warnings(spec: BoardSpec, trace) -> list[str]:
                     out.append(f"{inp.sensor} beyond {adc.name}'s {bottom:g}..{top:g} V input range"
                                f" in {len(bad)} samples from t = {float(trace.t[bad[0]]) - t0:.6f}"
                                f" s (min {lo:.4g} V, max {hi:.4g} V): clipped, OTR set")
-                release_rows(col, len(col))
+                release_rows(col, len(col), rewind=True)   # the run reads it again
     return out
 
 

@@ -80,22 +80,25 @@ def _map_column(p: Path, rows: int) -> np.ndarray | None:
     return a
 
 
-def release_rows(a: np.ndarray, rows: int) -> None:
+def release_rows(a: np.ndarray, rows: int, rewind: bool = False) -> None:
     """Give back the memory of the first `rows` values of `a` when it is a memory-mapped cache
     column (its pages are read from the file again if they are used again); anything else is
     left alone.  Long runs call it behind the time they have reached, so the columns of a
-    3-hour trace never all sit in memory."""
+    3-hour trace never all sit in memory; each call releases only what the last one did not.
+    rewind=True: a pass over the column ahead of the run (a check of every sample) is done and
+    the run will read it from the start again, so later calls start over from row 0."""
     entry = mapping(a)
     if entry is None or not hasattr(mmap, "MADV_DONTNEED"):
         return
     mm, offset, done = entry
     end = (offset + 8 * max(0, min(rows, len(a)))) // mmap.PAGESIZE * mmap.PAGESIZE
-    if end > done[0]:
+    start = offset // mmap.PAGESIZE * mmap.PAGESIZE if rewind else done[0]
+    if end > start:
         try:
-            mm.madvise(mmap.MADV_DONTNEED, done[0], end - done[0])
+            mm.madvise(mmap.MADV_DONTNEED, start, end - start)
         except (OSError, ValueError):
             return
-        done[0] = end
+    done[0] = offset // mmap.PAGESIZE * mmap.PAGESIZE if rewind else max(done[0], end)
 
 
 def _umask() -> int:

@@ -224,6 +224,13 @@ def test_release_rows_gives_pages_back_and_values_stay(tmp_path, cache_env):
     after = rss_kb()
     assert after < before / 4, (before, after)
     assert np.array_equal(np.array(col), want)       # read from the file again
+    # a run reading it again from the start releases again only after a rewind
+    C.release_rows(col, len(col))
+    assert rss_kb() > before / 2                     # already released once: nothing done
+    C.release_rows(col, len(col), rewind=True)
+    np.array(col)                                    # the run reads it again ...
+    C.release_rows(col, len(col) // 2)               # ... and gives back what it passed
+    assert rss_kb() < 0.75 * before, (before, rss_kb())
 
 
 def test_columns_are_added_as_asked(tmp_path, cache_env):

@@ -71,6 +71,8 @@ RUN_COLUMNS = ("key", "index", "trace", "seed", "board", "program", "defines", "
 SPEC_KEYS = {"traces", "boards", "images", "firmware", "defines", "generate", "seconds",
              "budget_limit", "golden", "timing", "core"}
 GENERATE_KEYS = {"profile", "seeds", "seconds"}
+#: the lock file in --out (held while a batch writes there)
+LOCK_FILE = ".batch.lock"
 #: with --keep-outputs, a generated run's trace is written here in its folder
 KEPT_TRACE = "trace.csv.gz"
 #: failed runs listed on the terminal and in summary.txt
@@ -663,8 +665,21 @@ def spec_from_args(args) -> Spec:
 
 def run_batch(tasks, out: Path, jobs: int | None = None, scheduler: str | None = None,
               keep_outputs: bool = False, plot: bool = False, progress_stream=None) -> list[dict]:
-    """Run the tasks not yet in out/runs.csv, write the report, return every row (run order)."""
+    """Run the tasks not yet in out/runs.csv, write the report, return every row (run order).
+    A second batch into the same folder at the same time is refused (a lock file in it)."""
+    from .outdir import OutputError, lock
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        fd = lock(out / LOCK_FILE, f"--out {out}")
+    except OutputError as e:
+        raise BatchError(str(e)) from None
+    try:
+        return _run_locked(tasks, out, jobs, scheduler, keep_outputs, plot, progress_stream)
+    finally:
+        os.close(fd)
+
+
+def _run_locked(tasks, out, jobs, scheduler, keep_outputs, plot, progress_stream):
     journal = _Journal(out / "runs.csv")
     order = {t["key"]: t["index"] for t in tasks}
     todo = [t for t in tasks if t["key"] not in journal.rows]

@@ -36,6 +36,20 @@ def _umask() -> int:
 _UMASK = _umask()
 
 
+def lock(lock_path: Path, where: str) -> int:
+    """An exclusive flock on `lock_path` (made if missing), as an open descriptor to close when
+    done; OutputError naming `where` when another process holds it.  The kernel drops it when
+    the process dies, so a killed run leaves no stale lock."""
+    import fcntl
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~_UMASK)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise OutputError(f"{where}: another run is writing into it") from None
+    return fd
+
+
 class OutputFolder:
     def __init__(self, path: Path | str, what: str = "--out"):
         self.path = Path(path)
@@ -67,14 +81,7 @@ class OutputFolder:
             raise OutputError(f"{where}: cannot write there: {e.strerror or e}") from None
 
     def _lock(self, lock_path: Path) -> None:
-        import fcntl
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~_UMASK)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise OutputError(f"{self.what} {self.path}: another run is writing into it") from None
-        self._lock_fd = fd
+        self._lock_fd = lock(lock_path, f"{self.what} {self.path}")
 
     def commit(self) -> None:
         """Put the staged files in place of the folder (the old one is removed after)."""

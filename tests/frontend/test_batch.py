@@ -173,3 +173,18 @@ def test_keep_outputs_writes_each_runs_files_and_the_drawn_trace(tmp_path):
     drawn = generate_trace("robot", 5, 51)
     assert len(kept.t) == len(drawn.t)
     assert abs(kept.columns["acc_x"][:1000] - drawn.columns["acc_x"][:1000]).max() < 1e-5
+
+
+def test_a_second_batch_into_the_same_folder_is_refused(tmp_path, capsys):
+    import fcntl
+    out = tmp_path / "o"
+    out.mkdir()
+    fd = os.open(out / batch.LOCK_FILE, os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        assert batch.main(["--trace", ROBOT, "--seconds", "0.1", "--out", str(out)]) == 2
+        assert "another run is writing into it" in capsys.readouterr().err
+        assert not (out / "runs.csv").exists()
+    finally:
+        os.close(fd)
+    assert batch.main(["--trace", ROBOT, "--seconds", "0.1", "--out", str(out)]) == 0

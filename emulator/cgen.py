@@ -821,16 +821,22 @@ def stale(files: dict[Path, str]) -> list[Path]:
     return [p for p, text in files.items() if not p.is_file() or p.read_text() != text]
 
 
-def main(argv: list[str]) -> int:
-    files = generated_files()
+def write_or_check(files: dict, argv: list[str], command: str) -> int:
+    """A generator's command line: write `files` (path -> text), or with --check list the stale
+    ones and return 1 when there are any."""
     if "--check" in argv:
-        for p in stale(files):
-            print(f"{p} is stale: run python -m emulator.cgen", file=sys.stderr)
-        return 1 if stale(files) else 0
+        bad = stale(files)
+        for p in bad:
+            print(f"{p} is stale: run python -m {command}", file=sys.stderr)
+        return 1 if bad else 0
     for p, text in files.items():
         p.write_text(text)
         print(f"wrote {p}")
     return 0
+
+
+def main(argv: list[str]) -> int:
+    return write_or_check(generated_files(), argv, "emulator.cgen")
 
 
 if __name__ == "__main__":

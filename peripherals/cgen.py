@@ -48,16 +48,7 @@ def generated_files() -> dict:
 
 
 def main(argv: list[str]) -> int:
-    files = generated_files()
-    bad = cgen.stale(files)
-    if "--check" in argv:
-        for p in bad:
-            print(f"{p} is stale: run python -m peripherals.cgen", file=sys.stderr)
-        return 1 if bad else 0
-    for p, text in files.items():
-        p.write_text(text)
-        print(f"wrote {p}")
-    return 0
+    return cgen.write_or_check(generated_files(), argv, "peripherals.cgen")
 
 
 if __name__ == "__main__":

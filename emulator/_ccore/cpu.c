@@ -599,15 +599,8 @@ static inline int timing_fast(Machine *m, const Op *op, const Access *acc, int n
     int64_t ee2 = ee + base;
     t->d_prev = ee - 1; t->r_prev = ee; t->e_prev = ee + 1; t->ee = ee2;
     if (base != 1 && !flush) t->steady = 0;     /* the shape is left (timing_steady) */
-    if (flush) t->fetch_after = ee2 - FLUSH_REFILL;
-    if (op->writes)
-        for (int mk = 1; mk < 8; mk++) if (mk & op->writes) t->ready[mk] = ee2 + 1;
-    t->instructions++;
-    int64_t b = base, br = 0;
-    if (flush) {
-        b = base - FLUSH_REFILL - 1; br = FLUSH_REFILL + 1;
-        if (b < 1) { b = 1; br = base - 1; }
-    }
+    BaseSplit bs = timing_retire(t, ee2, flush, op->writes, base);
+    int64_t b = bs.b, br = bs.br;
     t->last_causes[C_BASE] = b; t->last_causes[C_BRANCH] = br;
     t->last_causes[C_REGISTER] = t->last_causes[C_MEMORY] = 0;
     t->last_causes[C_WAIT] = t->last_causes[C_DMA] = 0;

@@ -185,6 +185,26 @@ static inline __attribute__((always_inline)) int64_t alloc1(Timing *t, int res, 
     return c;
 }
 
+/* What every placement does once the instruction's execute end `ee` is known (timing.py
+ * _place's tail): a flush holds the next fetch, written register groups are ready a cycle after,
+ * and the base cycles are split into base and branch (a flush's refill counts as branch). */
+typedef struct { int64_t b, br; } BaseSplit;   /* base cycles as (base, branch) causes */
+
+static inline __attribute__((always_inline)) BaseSplit timing_retire(Timing *t, int64_t ee,
+                                                                     int flush, int writes,
+                                                                     int64_t base) {
+    if (flush) t->fetch_after = ee - FLUSH_REFILL;
+    if (writes)
+        for (int mk = 1; mk < 8; mk++) if (mk & writes) t->ready[mk] = ee + 1;
+    t->instructions++;
+    BaseSplit s = {base, 0};
+    if (flush) {
+        s.b = base - FLUSH_REFILL - 1; s.br = FLUSH_REFILL + 1;
+        if (s.b < 1) { s.b = 1; s.br = base - 1; }
+    }
+    return s;
+}
+
 static int64_t timing_place(Timing *t, int base, int flush, int uses, int writes,
                             const Access *acc, int nacc) {
     timing_window(t);
@@ -275,19 +295,8 @@ static int64_t timing_place(Timing *t, int base, int flush, int uses, int writes
     int64_t cycles = ee - t->ee;
     t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
     t->steady = 0;
-    if (flush) t->fetch_after = ee - FLUSH_REFILL;
-    if (writes) {
-        for (int mk = 1; mk < 8; mk++)
-            if (mk & writes) t->ready[mk] = ee + 1;
-    }
-    t->instructions++;
-    int64_t b, br;
-    if (flush) {
-        b = base - FLUSH_REFILL - 1; br = FLUSH_REFILL + 1;
-        if (b < 1) { b = 1; br = base - 1; }
-    } else {
-        b = base; br = 0;
-    }
+    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
+    int64_t b = bs.b, br = bs.br;
     int64_t extra = cycles - base;
     int64_t *lc = t->last_causes;
     lc[C_BASE] = b; lc[C_BRANCH] = br;
@@ -399,15 +408,8 @@ static inline __attribute__((always_inline)) int64_t timing_steady(
     }
     if (r >= 0) tl_add(&t->busy[r], at);
     t->d_prev = es - 2; t->r_prev = es - 1; t->e_prev = es; t->ee = ee;
-    if (flush) t->fetch_after = ee - FLUSH_REFILL;
-    if (writes)
-        for (int mk = 1; mk < 8; mk++) if (mk & writes) t->ready[mk] = ee + 1;
-    t->instructions++;
-    int64_t b = base, br = 0;
-    if (flush) {
-        b = base - FLUSH_REFILL - 1; br = FLUSH_REFILL + 1;
-        if (b < 1) { b = 1; br = base - 1; }
-    }
+    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
+    int64_t b = bs.b, br = bs.br;
     if (record) {
         int64_t *lc = t->last_causes;
         lc[C_BASE] = b; lc[C_BRANCH] = br; lc[C_REGISTER] = 0; lc[C_DMA] = 0; lc[C_WAIT] = w;
@@ -535,15 +537,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
     int64_t cycles = ee - t->ee;
     t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
     t->steady = 0;
-    if (flush) t->fetch_after = ee - FLUSH_REFILL;
-    if (writes)
-        for (int mk = 1; mk < 8; mk++) if (mk & writes) t->ready[mk] = ee + 1;
-    t->instructions++;
-    int64_t b = base, br = 0;
-    if (flush) {
-        b = base - FLUSH_REFILL - 1; br = FLUSH_REFILL + 1;
-        if (b < 1) { b = 1; br = base - 1; }
-    }
+    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
+    int64_t b = bs.b, br = bs.br;
     int64_t *lc = t->last_causes;
     int64_t extra = cycles - base;
     int64_t rg = reg_stall < extra ? reg_stall : extra;

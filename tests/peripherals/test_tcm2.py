@@ -16,6 +16,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
+from emulator.asm import assemble
 from peripherals import tcm2
 from peripherals.board import Board
 from traces.format import Trace
@@ -168,12 +169,19 @@ def test_faults():
     assert h[12:] == [pytest.approx(h[0], abs=0.5)] * len(h[12:])
 
 
+# reset vector -> IDLE with no interrupt enabled: the CPU stops, the devices run on (an empty
+# memory would have the CPU run through unmapped words, a violation each, at a tenth of real time)
+IDLE_IMAGE = assemble(' .sect "vec"\n .word start\n .sect "code"\nstart: IDLE\n', "idle.asm",
+                      sections={"vec": 0, "code": 0x40}).image
+
+
 def test_a_trace_without_heading_truth_or_magnetometer_leaves_it_silent():
     from peripherals.board import compass_warnings
     from peripherals.boardspec import DEFAULT_BOARD, load_board
     tr = level_trace()
     del tr.columns["true_yaw"]
     b = Board(trace=tr, timing=False)
+    b.load(IDLE_IMAGE)
     assert "uart2" not in b.run(2.0).received               # nothing was sent
     (w,) = compass_warnings(load_board(DEFAULT_BOARD), tr, True)
     assert "needs mag_x, mag_y, mag_z or true_yaw" in w and "--compass off" in w
@@ -188,6 +196,7 @@ def test_board_feeds_it_and_reports_what_it_sent_as_the_host_transmitter_does():
             b = Board(trace=tr, timing=False, core=core)
         except Exception as e:                             # no compiled core here
             pytest.skip(f"{core} core: {e}")
+        b.load(IDLE_IMAGE)          # the compass end needs no firmware: the CPU waits
         r = b.run(2.0)
         got[core] = r.received["uart2"]
         if core == "python":

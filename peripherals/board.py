@@ -508,6 +508,23 @@ class Board:
         values = np.array([b for _, b in items], dtype=np.uint8)
         self._fed.setdefault(uart, []).append((ticks, values))
 
+    def _record_fed_words(self, uart: str, words) -> None:
+        """_record_fed of (time_s, bytes) words (the host end took them: bytes each), a word's
+        tick computed once and repeated for its bytes."""
+        import numpy as np
+        from fractions import Fraction
+        words = [(t, w) for t, w in words if w]
+        if not words:
+            return
+        tps = self.timebase.ticks_per_s
+        ks = []
+        for t, _ in words:
+            f = Fraction(t)
+            ks.append(-(-f.numerator * tps // f.denominator))
+        ticks = np.repeat(np.array(ks, dtype=np.int64), [len(w) for _, w in words])
+        values = np.frombuffer(b"".join(w for _, w in words), dtype=np.uint8).copy()
+        self._fed.setdefault(uart, []).append((ticks, values))
+
     def received_stream(self, uart: str, until_s: float | None = None) -> SerialStream:
         """What the far end of `uart` sent, each byte at the end of its stop bit: the items in
         the transmitter's order (by start tick, stable), back to back when one is due while the
@@ -598,7 +615,7 @@ class Board:
         host = self._uart(uart).host
         if hasattr(host, "feed_words"):
             host.feed_words(words, where)
-            self._record_fed(uart, [(t, b) for t, w in words for b in w])
+            self._record_fed_words(uart, words)
         else:
             self.feed(uart, [(t, b) for t, w in words for b in w], where)
 

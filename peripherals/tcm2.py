@@ -222,12 +222,22 @@ class Tcm2:
             v["b_model"] = None if v["mag"] is not None else self.field.body_field(
                 np.radians(v["roll"]), np.radians(v["pitch"]), np.radians(v["yaw"]), v["f_g"],
                 noise[:, :3])
+        # what every word reads, as Python floats and per-row flags, once per block (the same
+        # values and tests as per word: elementwise)
+        b_rows = v["mag"] if v["mag"] is not None else v["b_model"]
+        v["b_list"] = b_rows.tolist()
+        v["b_finite"] = np.isfinite(b_rows).all(axis=1).tolist()
+        v["b_in_range"] = (np.abs(b_rows) <= MAG_RANGE_UT).all(axis=1).tolist()
+        for name in ("roll", "pitch", "yaw", "temp"):
+            v[name + "_list"] = v[name].tolist()
+        faults = s.fault != "none"
         out = []
+        latency = self._latency
         for j, sample in enumerate(samples):
-            in_fault = s.fault != "none" and self._fault[0] <= sample < self._fault[1]
+            in_fault = faults and self._fault[0] <= sample < self._fault[1]
             word = self._word(j, v, noise[j], in_fault)
             garbage = in_fault and s.fault == "garbage"
-            out.append((sample + self._latency, word, bool(word) and not garbage))
+            out.append((sample + latency, word, bool(word) and not garbage))
         return out
 
     # -- the words ------------------------------------------------------------------------------
@@ -274,25 +284,28 @@ class Tcm2:
             n = int(self._fault_rng.uniform(low=20, high=60))
             return bytes(int(x) for x in self._fault_rng.uniform(size=n, low=0, high=256))
         f_g = v["f_g"][j]
-        roll, pitch, yaw = float(v["roll"][j]), float(v["pitch"][j]), float(v["yaw"][j])
+        roll, pitch, yaw = v["roll_list"][j], v["pitch_list"][j], v["yaw_list"][j]
         tilt_from_acc = not math.isfinite(roll) or not math.isfinite(pitch)
         if tilt_from_acc:
             roll = math.degrees(math.atan2(-f_g[1], -f_g[2]))
             pitch = math.degrees(math.atan2(f_g[0], math.hypot(f_g[1], f_g[2])))
-        if v["mag"] is not None:
-            b = v["mag"][j]
-        else:
-            if not math.isfinite(yaw):
-                return b""                     # truth unknown here (an occlusion): no word
-            if tilt_from_acc:
-                r = np.radians
-                b = self.field.body_field(r(roll), r(pitch), r(yaw), f_g, noise[:3])
-            else:
-                b = v["b_model"][j]
-        if not np.all(np.isfinite(b)):
+        if v["mag"] is None and not math.isfinite(yaw):
+            return b""                         # truth unknown here (an occlusion): no word
+        if v["mag"] is None and tilt_from_acc:
+            r = np.radians
+            b = self.field.body_field(r(roll), r(pitch), r(yaw), f_g, noise[:3]).tolist()
+            finite = all(math.isfinite(x) for x in b)
+        else:                                  # the block's row (the trace's or the model's)
+            b, finite = v["b_list"][j], v["b_finite"][j]
+        if not finite:
             if self._last_b is None:
                 return b""
             b = self._last_b
+            in_range = all(abs(x) <= MAG_RANGE_UT for x in b)
+        elif b is v["b_list"][j]:
+            in_range = v["b_in_range"][j]
+        else:
+            in_range = all(abs(x) <= MAG_RANGE_UT for x in b)
         self._last_b = b
         roll_i = roll + s.tilt_bias_deg[0] + s.tilt_noise_deg * noise[3]
         pitch_i = pitch + s.tilt_bias_deg[1] + s.tilt_noise_deg * noise[4]
@@ -305,9 +318,9 @@ class Tcm2:
         err = 0
         if abs(roll_i) > TILT_RANGE_DEG or abs(pitch_i) > TILT_RANGE_DEG:
             err |= 0x002
-        if not np.all(np.abs(b) <= MAG_RANGE_UT):
+        if not in_range:
             err |= 0x004
-        temp = float(v["temp"][j])
+        temp = v["temp_list"][j]
         if not math.isfinite(temp):
             temp = DEFAULT_TEMP_C
         return sentence(heading, pitch_i, roll_i, b, temp, err,

@@ -83,14 +83,19 @@ def _digits(v: np.ndarray, min_width: int = 1) -> tuple[np.ndarray, np.ndarray]:
     which cells hold a digit (at least min_width of them: leading zeros up to it)."""
     n = v.shape[0]
     width = max(min_width, len(str(int(v.max()))) if n else 1)
-    pw = _P10[:width][::-1]                              # 10^(width-1) .. 1
-    d = (v[:, None] // pw[None, :]) % np.uint64(10)
+    chars = np.empty((n, width), dtype=np.uint8)
+    q = v.copy()
+    ten = np.uint64(10)
+    for k in range(width - 1, -1, -1):                   # by a scalar: numpy's fast division
+        chars[:, k] = q % ten
+        q //= ten
+    chars += 48
     ndig = np.ones(n, dtype=np.int64)
     for k in range(1, width):
         ndig += v >= _P10[k]
     ndig = np.maximum(ndig, min_width)
     mask = np.arange(width)[None, :] >= (width - ndig)[:, None]
-    return (d + np.uint64(48)).astype(np.uint8), mask
+    return chars, mask
 
 
 def csv_lines(parts) -> bytes:

@@ -63,6 +63,11 @@ TRACE_RELEASE_EVERY_S = 4.0
 #: the instruction table's base cycles only (hand-countable; the tests that count by hand use it).
 CHARGE_WAIT_STATES = True
 
+#: the compass's words are handed to its UART's far end this far ahead of the run (s; our
+#: choice: one feed per few seconds instead of one per run step; each word is still sent at its
+#: own time, so what the board receives does not depend on it)
+COMPASS_FEED_AHEAD_S = 5.0
+
 #: violations kept in full; the rest are counted by kind (the device and the message with its
 #: numbers taken out), so a runaway firmware costs bounded memory (our choice)
 MAX_VIOLATIONS_KEPT = 1000
@@ -419,6 +424,7 @@ class Board:
             ctx.cpu = self.cpu
             ctx.apply_all_lines()
         self.compass = None
+        self._compass_fed_to = -1.0       # feed_compass: the words before this time are fed
         self._fed: dict[str, list] = {}
         if self.compass_spec is not None:
             from .tcm2 import Tcm2
@@ -602,9 +608,10 @@ class Board:
 
     def feed_compass(self, seconds: float) -> None:
         """The compass's words due before `seconds` (run() calls it; the debugger before it
-        steps or runs the CPU itself)."""
-        if self.compass is not None:
-            words = self.compass.words_until(seconds)
+        steps or runs the CPU itself), handed over COMPASS_FEED_AHEAD_S at a time."""
+        if self.compass is not None and seconds > self._compass_fed_to:
+            self._compass_fed_to = seconds + COMPASS_FEED_AHEAD_S
+            words = self.compass.words_until(self._compass_fed_to)
             if words:
                 self.feed_words(self.compass_spec.uart, words, where=self.compass_spec.part)
 

@@ -183,6 +183,7 @@ class Tcm2:
         if self.trace is None:
             return []
         out: list[tuple[Fraction, bytes]] = []
+        t_end = Fraction(t_end)             # exact, as comparing with the float is; converted once
         while True:
             if self._i == len(self._ahead):
                 self._ahead, self._i = self._make_words(WORDS_AHEAD), 0

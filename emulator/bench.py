@@ -93,6 +93,22 @@ def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0,
     return cpu.instructions / dt / 1e6, cpu.instructions
 
 
+#: the host reference: a plain Python loop of this many steps, timed (median of 5) beside the
+#: kernels, so figures taken on different days (this kind of machine's speed varies by up to
+#: half) can be compared by it
+HOST_REFERENCE_STEPS = 10_000_000
+
+
+def host_reference_ms() -> float:
+    """Milliseconds this host takes for sum(range(HOST_REFERENCE_STEPS)) (median of 5)."""
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        sum(range(HOST_REFERENCE_STEPS))
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1e3
+
+
 def main(argv: list[str]) -> int:
     from .core import CoreError, add_option, choose
     p = argparse.ArgumentParser(prog="python -m emulator bench")
@@ -113,6 +129,8 @@ def main(argv: list[str]) -> int:
         return 2
     from .core import announce
     announce()
+    print(f"host reference: sum(range({HOST_REFERENCE_STEPS:,})) in {host_reference_ms():.0f} ms "
+          f"(median of 5; compare figures of different days by it)")
     print(f"CPU kernels on the {core} core:")
     cases = []
     for kind, label in (("int", "integer/AR loop"), ("float", "float MAC loop (MPYF3||ADDF3)")):

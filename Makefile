@@ -60,7 +60,7 @@ golden: $(STAMP)
 # (vqf, ahrs, imufusion: `make nav-extra`; without them the table says which are missing) on
 # every standard trace, with each estimator's median and worst tick cycles
 navbench: $(STAMP)
-	$(PYTHON) -m firmware.navbench
+	$(PYTHON) -m frontend.navbench
 
 # vqf, ahrs and imufusion for `make navbench`
 nav-extra: $(STAMP)

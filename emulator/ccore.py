@@ -32,7 +32,7 @@ _EXT = None
 _WHY = None
 _LOADED = False
 
-#: the IDLE word that ends a tick (the budget meter's definition, emulator.budget.IDLE_WORD)
+#: the IDLE word that ends a tick (the budget meter's definition, frontend.budget.IDLE_WORD)
 IDLE_WORD = next(f.bits for f in isa.FORMS if f.name == "idle")
 
 

@@ -3,10 +3,10 @@
   asm    assemble TI-syntax source            (emulator.asm.main)
   dis    disassemble an image                 (emulator.disasm.main)
   run    run an image: --bare on flat memory, or on the board   (emulator.run.main)
-  golden check/record golden traces           (emulator.golden.main)
+  golden check/record golden traces           (frontend.golden.main)
   bench  benchmarks                           (emulator.bench.main)
-  batch  many board runs, one report          (emulator.batch.main)
-  debug  the debugger                         (emulator.debug.main)
+  batch  many board runs, one report          (frontend.batch.main)
+  debug  the debugger                         (frontend.debug.main)
 """
 from __future__ import annotations
 
@@ -17,10 +17,10 @@ COMMANDS = {
     "asm": ("emulator.asm", "assemble TI-syntax C3x source"),
     "dis": ("emulator.disasm", "disassemble a COFF, Intel HEX or raw image"),
     "run": ("emulator.run", "run an image (--bare, or on the IMU board)"),
-    "golden": ("emulator.golden", "check or record the golden traces"),
+    "golden": ("frontend.golden", "check or record the golden traces"),
     "bench": ("emulator.bench", "print emulator speed figures"),
-    "batch": ("emulator.batch", "many board runs (traces x boards x programs x draws), one report"),
-    "debug": ("emulator.debug", "debug firmware on the board (gdb's commands; --batch -x FILE)"),
+    "batch": ("frontend.batch", "many board runs (traces x boards x programs x draws), one report"),
+    "debug": ("frontend.debug", "debug firmware on the board (gdb's commands; --batch -x FILE)"),
 }
 
 

@@ -393,7 +393,7 @@ class CPU:
     # -- the budget meter's record (instead of observing every instruction) ------------------
     def enable_budget_log(self) -> None:
         """Keep `log` (interrupts taken, IDLEs run) and `profile` (cycles per PC) from now on;
-        the fast loops stay on (emulator/budget.py reads them)."""
+        the fast loops stay on (frontend/budget.py reads them)."""
         self.log = []
         self.profile = {}
         self._ns = self._namespace(observed=bool(self._observers))

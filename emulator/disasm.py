@@ -138,7 +138,8 @@ def _int(text: str) -> int:
 
 
 def main(argv: list[str]) -> int:
-    from .image import ImageError, load_image
+    from .image import ImageError
+    from .imagefile import load_image
     p = _Parser(prog="python -m emulator dis",
                 description="Disassemble a C3x image (COFF, Intel HEX or raw binary)")
     p.add_argument("image")

@@ -1,4 +1,5 @@
-"""Program images: the one in-memory model of a C3x program and the one loader entry point.
+"""Program images: the one in-memory model of a C3x program (the formats' modules read and write
+it; emulator.imagefile picks the format of a file).
 
 An `Image` is a list of sections (a load address in 32-bit *words* and the words themselves), a
 symbol table and an entry point.  Every input format comes out as an Image and every output format
@@ -7,12 +8,12 @@ is written from one:
   ===========  ===============================  =========================================
   format       reader                           writer
   ===========  ===============================  =========================================
-  TI COFF      `emulator.coff.read_coff`        `write_coff` (absolute COFF2)
-  Intel HEX    `emulator.ihex.read_hex`         `write_hex` (convention: emulator.ihex)
+  TI COFF      `emulator.coff.read_coff`        `emulator.coff.write_coff` (absolute COFF2)
+  Intel HEX    `emulator.ihex.read_hex`         `emulator.ihex.write_hex`
   raw binary   `read_bin` (here)                `write_bin` (here)
   ===========  ===============================  =========================================
 
-`load_image(path, fmt=None, base=None)` picks the format (see its docstring).  Every problem with an
+`emulator.imagefile.load_image(path, fmt=None, base=None)` picks the format (see its docstring).  Every problem with an
 input file raises `ImageError`, whose message names the file and the byte offset (binary formats)
 or line (Intel HEX) and says what was expected; the CLI turns it into a non-zero exit.
 
@@ -23,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import stat
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -45,7 +45,6 @@ MAX_BINARY_FILE_BYTES = MAX_RAW_DATA_BYTES + (16 << 20)
 #: Intel HEX text is read up to this: write_hex's 16-byte records take 44 characters (45 with CRLF)
 #: per 16 data bytes, under 3 per byte, plus the same allowance
 MAX_HEX_FILE_BYTES = 3 * MAX_RAW_DATA_BYTES + (16 << 20)
-_READ_CHUNK = 1 << 20
 
 #: Raw binaries carry no address; this one applies when the caller gives none (documented choice:
 #: the C31 reset vector is word 0 in microprocessor mode, so 0 is the natural default).
@@ -263,47 +262,6 @@ def _check_path_arg(path) -> str:
         raise ImageError(f"not a file path: {path!r}") from None
 
 
-def _too_large(path: str, limit: int) -> ImageError:
-    return ImageError(f"larger than {limit} bytes: not an image", path)
-
-
-def _read_upto(f, limit: int, buf: bytearray) -> bool:
-    """Append f's bytes to buf until its end or until buf holds more than `limit` bytes (an
-    endless device such as /dev/zero stops there); True when the whole file fit."""
-    while len(buf) <= limit:
-        chunk = f.read(min(_READ_CHUNK, limit + 1 - len(buf)))
-        if not chunk:
-            return True
-        buf += chunk
-    return False
-
-
-def _check_size(f, path: str, limit: int) -> None:
-    st = os.fstat(f.fileno())
-    if stat.S_ISREG(st.st_mode) and st.st_size > limit:
-        raise _too_large(path, limit)
-
-
-def read_file_bytes(path, limit: int = MAX_BINARY_FILE_BYTES, hex_limit: int | None = None
-                    ) -> bytes:
-    """The file's bytes; ImageError when it cannot be read or holds more than `limit` bytes.  With
-    `hex_limit`, a longer file whose start detect_format calls Intel HEX may hold that many."""
-    path = _check_path_arg(path)
-    try:
-        with open(path, "rb") as f:
-            _check_size(f, path, max(limit, hex_limit or 0))
-            buf = bytearray()
-            if _read_upto(f, limit, buf):
-                return bytes(buf)
-            if hex_limit is None or detect_format(buf) != "hex":
-                raise _too_large(path, limit)
-            if _read_upto(f, hex_limit, buf):
-                return bytes(buf)
-            raise _too_large(path, hex_limit)
-    except OSError as e:
-        raise ImageError(f"cannot read file: {e.strerror}", path) from None
-
-
 def _umask() -> int:
     m = os.umask(0)
     os.umask(m)
@@ -381,64 +339,3 @@ def write_bin(image: Image, path) -> int:
     base, data = bin_bytes(image)
     write_file_bytes(path, data)
     return base
-
-
-# -- the other writers (their modules hold the format) ------------------------------------------
-
-def write_coff(image: Image, path) -> None:
-    """Write an absolute TI COFF2 file; see emulator.coff.write_coff."""
-    from .coff import write_coff as _write
-    _write(image, path)
-
-
-def write_hex(image: Image, path) -> None:
-    """Write Intel HEX with the word-addressing convention of emulator.ihex."""
-    from .ihex import write_hex as _write
-    _write(image, path)
-
-
-# -- the loader ---------------------------------------------------------------------------------
-
-def detect_format(data: bytes) -> str:
-    """"coff" when the first 16-bit little-endian halfword is a TI COFF magic number (COFF0
-    0x0093, COFF1 0x00C1, COFF2 0x00C2); "hex" when the first line is ':' followed by hex digits;
-    otherwise "bin".  A raw binary whose first halfword happens to be a COFF magic, or whose first
-    line looks like a HEX record, must be loaded with fmt="bin"."""
-    from .coff import COFF_MAGICS
-    if len(data) >= 2 and int.from_bytes(data[:2], "little") in COFF_MAGICS:
-        return "coff"
-    if data[:1] == b":":
-        first = data.split(b"\n", 1)[0].rstrip(b"\r \t")
-        if len(first) > 1 and all(c in b"0123456789abcdefABCDEF" for c in first[1:]):
-            return "hex"
-    return "bin"
-
-
-def load_image(path, fmt: str | None = None, base: int | None = None) -> Image:
-    """Load a program image.
-
-    fmt: "coff" (TI COFF0/1/2, absolute or relocatable), "hex" (Intel HEX, see emulator.ihex),
-    "bin" (raw little-endian 32-bit words) or None to detect it (see detect_format).
-    base: load word address of a raw binary; when None a raw binary loads at DEFAULT_BIN_BASE = 0.
-    Giving `base` for a COFF or HEX file is an error (those carry their own addresses).
-    Raises ImageError for any problem with the file or the arguments."""
-    if fmt is not None and fmt not in FORMATS:
-        raise ImageError(f"unknown image format {fmt!r}: expected one of {', '.join(FORMATS)}")
-    path = _check_path_arg(path)
-    if fmt == "hex":
-        data = read_file_bytes(path, MAX_HEX_FILE_BYTES)
-    elif fmt is None:
-        data = read_file_bytes(path, MAX_BINARY_FILE_BYTES, hex_limit=MAX_HEX_FILE_BYTES)
-    else:
-        data = read_file_bytes(path, MAX_BINARY_FILE_BYTES)
-    kind = fmt or detect_format(data)
-    if kind != "bin" and base is not None:
-        raise ImageError(f"a base address applies only to raw binary images, but this is a "
-                         f"{kind.upper()} file", path)
-    if kind == "coff":
-        from .coff import read_coff
-        return read_coff(data, path)
-    if kind == "hex":
-        from .ihex import read_hex
-        return read_hex(data, path)
-    return read_bin(data, path, base)

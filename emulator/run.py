@@ -9,7 +9,7 @@
                          (the board runner; without --bare, no arguments included)
 
 Bare mode: flat 16M-word zero-wait RAM around the C31's own internal RAM and peripherals, no
-board.  The image is loaded (any format `emulator.image.load_image` reads) and the CPU starts at
+board.  The image is loaded (any format `emulator.imagefile.load_image` reads) and the CPU starts at
 --entry (an address or a symbol of the image) or, without it, at the reset vector (word 0) when
 the image loads address 0, else at the image's entry point.  The run ends when the CPU executes
 IDLE with IE = 0 ("idle", exit status 0), an illegal instruction ("illegal"), a breakpoint
@@ -35,7 +35,7 @@ the cycles and the microseconds.
 core when it is built; both give the same bytes).
 
 Board mode (every invocation without --bare, `python -m emulator run` alone included) is
-implemented by `emulator.board_run.main(argv)` (another part of the project); this module only
+implemented by `frontend.board_run.main(argv)` (another part of the project); this module only
 dispatches to it.
 """
 from __future__ import annotations
@@ -49,7 +49,8 @@ from . import fpu
 from .bus import Bus, BusError, UNMAPPED_POLICIES, map_flat_ram
 from .cpu import CPU, MODES
 from .core import CoreError, add_option as add_core_option, choose as choose_core
-from .image import FORMATS, ImageError, load_image
+from .image import FORMATS, ImageError
+from .imagefile import load_image
 from .onchip import BUS_CONTROL, BUS_CONTROL_RESET, SWW_MASK, SWW_SHIFT
 from .timing import ALL_CAUSES as SUMMARY_CAUSES, TimingModel, TimingSettings
 from .isa import REG_NAMES
@@ -75,7 +76,7 @@ def clkin_problem(hz) -> str | None:
         return (f"{hz / 1e6:g} MHz is outside what C31 parts run at ({CLKIN_MIN_HZ / 1e6:g} to "
                 f"{CLKIN_MAX_HZ / 1e6:g} MHz)")
     return None
-BOARD_RUNNER = "emulator.board_run"
+BOARD_RUNNER = "frontend.board_run"
 #: bare runs charge the timing model's cycles; --no-timing gives the table's base cycles
 BARE_TIMING = True
 #: A bare run starts with SWW = 00 in the primary bus control register (wait states from the

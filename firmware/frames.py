@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from firmware.model import read_constants
+from firmware.constants import read_constants
 
 _C = read_constants()
 

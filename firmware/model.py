@@ -65,13 +65,15 @@ it free of numpy scalar arithmetic, which is several times slower than `math`).
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
-CONSTANTS_PATH = Path(__file__).with_name("constants.asm")
+from firmware import frames as fr
+from firmware.constants import (CONSTANTS_PATH, Constants, ConstantsError,  # noqa: F401 - the model's API
+                                read_constants)
+
 #: the enhanced estimator's constants (read only by the enhanced variant, ESTIMATOR = 1)
 ENHANCED_CONSTANTS_PATH = Path(__file__).with_name("enhanced.asm")
 #: the firmware's estimators, by name: the value of the assembler symbol ESTIMATOR
@@ -85,79 +87,8 @@ MODE_NAMES = {MODE_SS: "accel static, gyro static", MODE_SD: "accel static, gyro
               MODE_DS: "accel dynamic, gyro static", MODE_DD: "accel dynamic, gyro dynamic"}
 
 
-class ConstantsError(ValueError):
-    """firmware/constants.asm has a line the reader does not accept (message names file:line)."""
-
-
 class ModelError(ValueError):
     """Bad input to the model (message names the row/column)."""
-
-
-# --------------------------------------------------------------------------------------------
-# constants.asm reader
-# --------------------------------------------------------------------------------------------
-_SET_RE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)[ \t]+\.set[ \t]+(-?[0-9]+)[ \t]*(;.*)?$")
-_NUMBER = r"[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)(?:[eE][-+]?[0-9]+)?"
-_FLOAT_RE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*):[ \t]*\.float[ \t]+(" + _NUMBER
-                       + r")[ \t]*(;.*)?$")
-_SECT_RE = re.compile(r'^[ \t]+\.sect[ \t]+"\.const"[ \t]*(;.*)?$')
-
-
-@dataclass(frozen=True)
-class Constants:
-    """What constants.asm defines: integer settings and float constants, by name."""
-    ints: dict
-    floats: dict
-    path: str
-
-    def __getitem__(self, name: str):
-        if name in self.ints:
-            return self.ints[name]
-        if name in self.floats:
-            return self.floats[name]
-        raise KeyError(f"{self.path}: no constant named {name}")
-
-
-def read_constants(path: str | Path | None = None) -> Constants:
-    """Parse constants.asm: `NAME .set int` and `label: .float value` lines (floats only after the
-    `.sect ".const"` line), blank lines and comments; anything else raises ConstantsError."""
-    path = Path(path) if path is not None else CONSTANTS_PATH
-    try:
-        text = path.read_text(encoding="ascii")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConstantsError(f"{path}: cannot read: {exc}") from None
-    ints: dict = {}
-    floats: dict = {}
-    in_const = False
-    for lineno, raw in enumerate(text.splitlines(), 1):
-        line = raw.rstrip()
-        stripped = line.strip()
-        where = f"{path}:{lineno}"
-        if not stripped or stripped.startswith(";") or line.startswith("*"):
-            continue
-        m = _SET_RE.match(line)
-        if m:
-            name = m.group(1)
-            if name in ints or name in floats:
-                raise ConstantsError(f"{where}: {name} defined twice")
-            ints[name] = int(m.group(2))
-            continue
-        m = _FLOAT_RE.match(line)
-        if m:
-            name = m.group(1)
-            if not in_const:
-                raise ConstantsError(f"{where}: .float {name} before the .sect \".const\" line")
-            if name in ints or name in floats:
-                raise ConstantsError(f"{where}: {name} defined twice")
-            floats[name] = float(m.group(2))
-            continue
-        if _SECT_RE.match(line):
-            in_const = True
-            continue
-        raise ConstantsError(f"{where}: not a constant line (expected 'NAME .set integer', "
-                             f"'label: .float number', '.sect \".const\"' or a comment): "
-                             f"{stripped!r}")
-    return Constants(ints=ints, floats=floats, path=str(path))
 
 
 # --------------------------------------------------------------------------------------------
@@ -553,7 +484,6 @@ def run_model(codes, params: ModelParams | None = None, otr=None, uart2_overrun=
     estimator: "paper" (Table 4, the default) or "enhanced" (EnhancedState replaces Table 4's
     roll and pitch; everything else, the yaw and the compass included, is the same).
     """
-    from firmware import frames as fr   # noqa: PLC0415 - frames imports this module's reader
     p = params if params is not None else default_params()
     d = p.derived()
     codes = _check_codes(codes, p)

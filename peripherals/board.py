@@ -314,7 +314,7 @@ def range_warnings(spec: BoardSpec, trace) -> list[str]:
 def _load_trace(trace, columns=()):
     """The trace as the board needs it: `t` and the six voltages (always read and validated) and
     any other sensor column in `columns`, float64.  The truth columns are not read here (the front
-    end reads them for its report: emulator/board_run.py)."""
+    end reads them for its report: frontend/board_run.py)."""
     if trace is None:
         return None
     from traces.format import Trace, TraceError, read_trace

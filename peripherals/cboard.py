@@ -39,7 +39,7 @@ DK_USART_DATA, DK_USART_CONTROL, DK_BAUD, DK_MUX, DK_ADC_DATA, DK_ADC_START, DK_
 SIGNALS = {("ad1671", "busy"): 1, ("ad1671", "dav"): 2, ("ad1671", "otr"): 3,
            ("usart8251", "txrdy"): 4, ("usart8251", "rxrdy"): 5, ("usart8251", "txempty"): 6,
            ("usart8251", "syndet"): 7}
-#: the kinds of the waveforms' record (PK_*, emulator/vcd.py): a board line, a chip select,
+#: the kinds of the waveforms' record (PK_*, frontend/vcd.py): a board line, a chip select,
 #: a multiplexer setting, a conversion's busy, the IOF register
 PK_LINE, PK_CS, PK_MUX, PK_ADC, PK_IOF = range(1, 6)
 #: a line's parity as devices.c takes it
@@ -407,7 +407,7 @@ def build(board, log_conversions: bool = True):
         reg = m.board_reg(kinds[(dkind, role)], index[dname])
         out.append(type(mp)(mp.start, mp.end, _Register(views[dname], reg), mp.region_name))
     board._report_names = names
-    #: for waveforms (emulator/vcd.py): the board lines' ids, the register regions by index
+    #: for waveforms (frontend/vcd.py): the board lines' ids, the register regions by index
     board._line_ids = dict(line_ids)
     board._reg_names = [mp.region_name for mp in mapped_py]
     return out, views

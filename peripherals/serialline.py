@@ -287,7 +287,7 @@ class SerialLine:
             if i > 0:
                 del ts[:i], vs[:i]
 
-    #: a waveform recorder (emulator/vcd.py) takes the history: no pruning meanwhile
+    #: a waveform recorder (frontend/vcd.py) takes the history: no pruning meanwhile
     probing = False
 
     def take(self, until: int, horizon: bool = True) -> tuple[list, list, int]:

@@ -94,7 +94,8 @@ def _report(message) -> int:
 
 
 def main(argv: list[str]) -> int:
-    from emulator.image import ImageError, write_bin, write_coff, write_hex
+    from emulator.image import ImageError, write_bin
+    from emulator.imagefile import write_coff, write_hex
 
     from .assembler import assemble_file
 

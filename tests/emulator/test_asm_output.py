@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from emulator.asm import assemble, assemble_file, main
-from emulator.image import load_image
+from emulator.imagefile import load_image
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 SAMPLE = DATA / "coff" / "sample.asm"

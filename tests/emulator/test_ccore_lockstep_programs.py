@@ -54,7 +54,7 @@ def test_bench_kernels_step_by_step(kind, timing, waits):
 
 
 def test_firmware_on_the_board_tick_by_tick():
-    from emulator.image import load_image
+    from emulator.imagefile import load_image
     from firmware.build import build
     from peripherals.board import Board
     from peripherals.boardspec import DEFAULT_BOARD, load_board

@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 
 from emulator.coff import coff_bytes, read_coff
-from emulator.image import Image, ImageError, Section, Symbol, load_image, write_coff
+from emulator.image import Image, ImageError, Section, Symbol
+from emulator.imagefile import load_image, write_coff
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "coff"
 SAMPLES = ["sample-coff0.out", "sample-coff1.out", "sample-coff2.out"]

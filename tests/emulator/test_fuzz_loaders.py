@@ -1,4 +1,4 @@
-"""Property-based fuzzing of the program-image loaders (emulator.image.load_image with each format).
+"""Property-based fuzzing of the program-image loaders (emulator.imagefile.load_image with each format).
 
 Inputs: arbitrary bytes; mutations of valid TI COFF files (the GNU samples in tests/data/coff, an
 object file, and a program assembled here); mutations of valid Intel HEX text (at the character
@@ -26,9 +26,10 @@ from hypothesis import strategies as st
 
 from emulator.asm import assemble
 from emulator.coff import coff_bytes, read_coff
-from emulator.golden import image_id
+from frontend.golden import image_id
 from emulator.ihex import hex_text, read_hex
-from emulator.image import FORMATS, Image, ImageError, bin_bytes, load_image, read_bin
+from emulator.image import FORMATS, Image, ImageError, bin_bytes, read_bin
+from emulator.imagefile import load_image
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "coff"
 MEMORY_LIMIT = 200 << 20                  # traced bytes per example

@@ -18,7 +18,7 @@ import pytest
 from emulator.asm import assemble
 from emulator.decode import Target, decode
 from emulator.disasm import text
-from emulator.image import load_image
+from emulator.imagefile import load_image
 
 
 def gnu_as() -> str | None:

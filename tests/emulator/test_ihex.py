@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from emulator.ihex import hex_text, read_hex
-from emulator.image import Image, ImageError, Section, load_image, write_hex
+from emulator.image import Image, ImageError, Section
+from emulator.imagefile import load_image, write_hex
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "coff"
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from emulator.image import (Image, ImageError, Section, Symbol, detect_format, load_image,
-                            write_bin, write_coff, write_hex)
+from emulator.image import Image, ImageError, Section, Symbol, write_bin
+from emulator.imagefile import detect_format, load_image, write_coff, write_hex
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "coff"
 

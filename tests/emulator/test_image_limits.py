@@ -19,10 +19,10 @@ from emulator import image as image_mod
 from emulator.asm import assemble
 from emulator.bus import ADDRESS_MASK
 from emulator.coff import coff_bytes, read_coff
-from emulator.golden import image_id
+from frontend.golden import image_id
 from emulator.ihex import hex_text, read_hex
-from emulator.image import (MAX_BINARY_FILE_BYTES, MAX_HEX_FILE_BYTES, Image, ImageError, Section,
-                            ZeroWords, bin_bytes, check_loaded, load_image)
+from emulator.image import MAX_BINARY_FILE_BYTES, MAX_HEX_FILE_BYTES, Image, ImageError, Section, ZeroWords, bin_bytes, check_loaded
+from emulator.imagefile import load_image
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "coff"
 SAMPLE = DATA / "sample-coff2.out"

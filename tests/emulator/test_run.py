@@ -3,7 +3,7 @@
 import json
 
 from emulator.asm import assemble
-from emulator.image import write_coff
+from emulator.imagefile import write_coff
 from emulator.run import main
 
 

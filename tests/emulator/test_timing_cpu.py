@@ -211,7 +211,7 @@ start: ldi 80h, r5
 # the bare runner's command line
 # ------------------------------------------------------------------------------------------------
 def _image(tmp_path, src):
-    from emulator.image import write_coff
+    from emulator.imagefile import write_coff
     res = assemble(src, "p.asm")
     assert not res.errors, res.errors
     path = tmp_path / "p.out"

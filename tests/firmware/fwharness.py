@@ -25,7 +25,7 @@ import numpy as np
 
 import traces
 from emulator.cpu import LOG_IDLE, LOG_INTERRUPT, TINT0
-from emulator.image import load_image
+from emulator.imagefile import load_image
 from firmware import frames, model
 from firmware.build import build
 from peripherals.board import Board

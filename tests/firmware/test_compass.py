@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import traces
-from emulator.board_run import (angle_error, board_spec, frame_truth, measured_times,
+from frontend.board_run import (angle_error, board_spec, frame_truth, measured_times,
                                 rms_errors, run_board)
 from firmware import frames
 from firmware.model import read_constants

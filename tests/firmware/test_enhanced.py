@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import traces
-from emulator.image import load_image
+from emulator.imagefile import load_image
 from firmware import build as fw
 from firmware import frames
 from firmware import model as m
@@ -118,7 +118,7 @@ def test_enhanced_golden_files_match_their_beginnings(capsys):
     """The enhanced variant's golden files (NAME.enhanced.golden.gz, one per standard trace):
     their first 5 s on the compiled core (the whole files under FULL_TRACES=1); the paper's
     files are checked, unchanged, by tests/frontend/test_golden.py."""
-    from emulator import golden
+    from frontend import golden
     args = ["check", "--estimator", "enhanced"] + ([] if h.FULL else ["--seconds", "5"])
     rc = golden.main(args)
     out = capsys.readouterr().out
@@ -140,7 +140,7 @@ def test_the_assembler_sees_the_enhanced_constants():
 
 
 def test_run_estimator_option_errors(capsys):
-    from emulator.board_run import main
+    from frontend.board_run import main
     assert main(["--estimator", "enhanced", "--image", "nothing.out", "--seconds", "1"]) == 2
     assert "--estimator" in capsys.readouterr().err
     assert main(["--estimator", "kalman", "--seconds", "1"]) == 2

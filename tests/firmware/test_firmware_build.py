@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from emulator.image import load_image
+from emulator.imagefile import load_image
 from firmware import build as fb
 from peripherals.boardspec import DEFAULT_BOARD
 

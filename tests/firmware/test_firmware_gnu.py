@@ -20,7 +20,7 @@ from fractions import Fraction
 import pytest
 
 from emulator.fpu import single_to_double
-from emulator.image import load_image
+from emulator.imagefile import load_image
 from firmware import build as fb
 from tests.emulator.test_gnu_differential import GNU_AS
 

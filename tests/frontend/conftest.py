@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from emulator.asm import assemble
-from emulator.image import write_coff
+from emulator.imagefile import write_coff
 
 PROGRAMS = Path(__file__).with_name("programs")
 #: the stand-in's placement: vectors and code in the board's EPROM, variables in its SRAM

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from emulator import batch
-from emulator.board_run import board_spec, load_program, _parser, run_board
+from frontend import batch
+from frontend.board_run import board_spec, load_program, _parser, run_board
 from traces import STANDARD
 
 SECONDS = "1.5"

@@ -1,4 +1,4 @@
-"""The budget meter (emulator/budget.py) against hand counts.
+"""The budget meter (frontend/budget.py) against hand counts.
 
 Cycle counts of the instruction table, SPRU031 chapter 13 "Cycles": NOP 1, RPTS 4, RETIcond 4,
 BR 4, IDLE 1, LDI/LSH/STI/OR 1; the CPU's interrupt entry is its setting
@@ -8,7 +8,7 @@ emulator.cpu.INTERRUPT_ENTRY_CYCLES (4).  The board's CPU is run without a timin
 import pytest
 
 from emulator import cpu as cpu_mod
-from emulator.budget import (BudgetMeter, budget_cycles, budget_line, median, percentile,
+from frontend.budget import (BudgetMeter, budget_cycles, budget_line, median, percentile,
                              uart_utilisation)
 from peripherals.board import Board
 

@@ -6,7 +6,7 @@ import random
 
 import numpy as np
 
-from emulator.budget import BudgetMeter, Tick
+from frontend.budget import BudgetMeter, Tick
 from emulator.cpu import LOG_IDLE, LOG_INTERRUPT, TINT0
 
 

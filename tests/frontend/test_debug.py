@@ -1,4 +1,4 @@
-"""The debugger (emulator/debug.py) through its API and in --batch mode, on the paper's board with
+"""The debugger (frontend/debug.py) through its API and in --batch mode, on the paper's board with
 the project's firmware and on the bare machine.
 
 Expected values by hand from the firmware's source and TI's rules: an interrupt clears GIE
@@ -12,8 +12,8 @@ import math
 
 import pytest
 
-from emulator import debug
-from emulator.debug import Cli, DebugError, Session
+from frontend import debug
+from frontend.debug import Cli, DebugError, Session
 from peripherals.board import Board
 from tests.firmware import fwharness as h
 

@@ -8,8 +8,10 @@ missed any state (a device's, a host end's, the compass's random numbers, the ev
 make the second run differ from the first."""
 import pytest
 
-from emulator import ccore, debug
-from emulator.debug import DebugError, Session
+from emulator import ccore
+
+from frontend import debug
+from frontend.debug import DebugError, Session
 from emulator.snapshot import restore, take
 from tests.speed import needs_fast_core
 

@@ -1,4 +1,4 @@
-"""Golden traces (emulator/golden.py): record/check round trip, a one-byte change found and
+"""Golden traces (frontend/golden.py): record/check round trip, a one-byte change found and
 explained, bad files named with their line, the prefix check, the same bytes from both cores and
 from two runs, and the shipped files (whole traces) against the project's firmware.
 """
@@ -7,9 +7,11 @@ import shutil
 
 import pytest
 
-from emulator import ccore, golden
+from emulator import ccore
+
+from frontend import golden
 from tests.speed import needs_fast_core
-from emulator.golden import GOLDEN_DIR, MAGIC, main as golden_main
+from frontend.golden import GOLDEN_DIR, MAGIC, main as golden_main
 
 TRACE = "robot"
 

@@ -1,6 +1,6 @@
 """The run's long output files (serial.csv, leds.csv, frames.csv) against a reference writer:
 one Python format call per value and csv.writer, the way the files are defined (the module
-docstring of emulator/board_run.py), on the project's firmware with a trace that has occluded
+docstring of frontend/board_run.py), on the project's firmware with a trace that has occluded
 truth (empty cells) and with blocks small enough that every file spans several."""
 import csv
 import io
@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from emulator import board_run as br
-from emulator import textout
+from frontend import board_run as br
+from frontend import textout
 from firmware.frames import FIELD_NAMES
 
 BROAD = "traces/broad/broad-14_undisturbed_slow_translation_with_breaks_B.csv.gz"

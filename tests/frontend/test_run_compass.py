@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from emulator.board_run import main as run_main
+from frontend.board_run import main as run_main
 from peripherals.boardspec import DEFAULT_BOARD
 from tests.speed import needs_fast_core
 

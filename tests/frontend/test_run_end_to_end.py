@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from emulator.board_run import main as run_main
+from frontend.board_run import main as run_main
 from emulator.run import main as run_dispatch
 from firmware.frames import FIELD_NAMES
 
@@ -210,7 +210,7 @@ class _Stream:
 
 
 def test_progress_line_only_on_a_terminal(monkeypatch):
-    from emulator import board_run
+    from frontend import board_run
     monkeypatch.setattr(board_run, "PROGRESS_AFTER_S", 0.0)
     quiet = _Stream(tty=False)
     p = board_run.Progress(10.0, quiet)

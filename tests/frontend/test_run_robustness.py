@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from emulator import board_run, outdir
-from emulator.board_run import main as run_main
+from frontend import board_run, outdir
+from frontend.board_run import main as run_main
 from peripherals import board as board_mod
 
 CORES = ["python", "c"]

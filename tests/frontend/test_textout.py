@@ -1,8 +1,8 @@
-"""emulator/textout.py against Python's own formatting ("{:.9f}", str(int)), the reference."""
+"""frontend/textout.py against Python's own formatting ("{:.9f}", str(int)), the reference."""
 import numpy as np
 import pytest
 
-from emulator import textout
+from frontend import textout
 
 
 def _times():

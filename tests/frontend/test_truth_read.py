@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import traces
-from emulator import board_run as R
-from emulator.image import load_image
+from frontend import board_run as R
+from emulator.imagefile import load_image
 from traces import format as F
 
 SECONDS = 0.3

@@ -1,8 +1,8 @@
 """Truth is compared at the time a frame's data was measured (its tick), not at its stop bit."""
 from types import SimpleNamespace
 
-from emulator.board_run import measured_times
-from emulator.budget import Tick
+from frontend.board_run import measured_times
+from frontend.budget import Tick
 from firmware.frames import FRAME_DIVISOR, Frame
 
 
@@ -34,7 +34,7 @@ def test_rms_skips_unknown_truth_and_takes_yaw_relative(tmp_path):
     first frame 0 -> RMS 0 (the wrap at 180 must not show)."""
     import numpy as np
 
-    from emulator.board_run import rms_errors
+    from frontend.board_run import rms_errors
     from traces.format import read_trace, write_trace
 
     t = np.arange(0, 2.001, 0.01)

@@ -97,7 +97,7 @@ def test_a_conversion_is_busy_for_800_ns_rounded_up_to_whole_cycles(dump):
 
 def test_tint0_pulses_one_cycle_a_period(dump):
     d, _, _ = dump
-    from emulator.debug import Session
+    from frontend.debug import Session
     s = Session(trace=ROBOT)
     s.run_to(seconds=0.015)
     period = s.evaluate("[0x808028]")            # timer 0's period register, as the firmware set it

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from emulator.asm import assemble
-from emulator.board_run import main as board_main
-from emulator.image import write_coff
+from frontend.board_run import main as board_main
+from emulator.imagefile import write_coff
 from peripherals.board import Board, BoardError
 from traces.format import write_trace
 

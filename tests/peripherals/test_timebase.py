@@ -13,8 +13,8 @@ from fractions import Fraction
 
 import pytest
 
-from emulator.board_run import board_spec
-from emulator.board_run import main as run_main
+from frontend.board_run import board_spec
+from frontend.board_run import main as run_main
 from peripherals import serialline
 from peripherals.board import Board, BoardError
 from peripherals.boardspec import DEFAULT_BOARD, BoardSpecError, load_board

@@ -3,7 +3,7 @@
 
 A golden file holds what the board did on one standard trace (traces.STANDARD), from its start
 to its end: every byte each UART's host end received with its time (end of the stop bit), and the
-cycles of every tick (emulator/budget.py: TINT0 to the IDLE that ends the tick).  `record` runs
+cycles of every tick (frontend/budget.py: TINT0 to the IDLE that ends the tick).  `record` runs
 the board and writes the files; `check` reruns and compares exactly, printing the first
 difference: its time, the byte offset in that UART's stream, expected vs got, and the frame
 around it (decoded when its checksum holds, else its bytes).  Exit status: 0 all equal, 1 a
@@ -353,7 +353,7 @@ def check_one(task: dict) -> dict:
 
 def _parser():
     from .board_run import _Parser
-    from .core import add_option
+    from emulator.core import add_option
     p = _Parser(prog="python -m emulator golden",
                 description="Check or record the golden traces.")
     p.add_argument("action", choices=("check", "record"))
@@ -372,11 +372,12 @@ def _parser():
 
 
 def main(argv: list[str]) -> int:
-    from emulator.image import ImageError, load_image
+    from emulator.image import ImageError
+    from emulator.imagefile import load_image
 
     from .board_run import (BoardRunError, _number, board_spec, default_image_path,
                             parse_command_line)
-    from .core import CoreError, choose
+    from emulator.core import CoreError, choose
     args = parse_command_line(_parser(), argv, "golden")
     if args is None:
         return 2
@@ -423,7 +424,7 @@ def main(argv: list[str]) -> int:
             jobs = parse_jobs(args.jobs, len(tasks))
         except BatchError as e:
             raise GoldenError(str(e)) from None
-        from .core import announce
+        from emulator.core import announce
         announce()
         if jobs > 1:                     # the batch machinery: every trace in parallel
             from .batch import _pool_rounds

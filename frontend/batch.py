@@ -207,7 +207,8 @@ def _file_hash(path: Path) -> str:
 def plan(spec: Spec, golden_dir: Path | None = None) -> list[dict]:
     """The runs of `spec`, each a task dict (picklable; run_task's input), in a fixed order.
     Everything that can be wrong with the inputs is found here, before any run."""
-    from emulator.image import ImageError, load_image
+    from emulator.image import ImageError
+    from emulator.imagefile import load_image
     from peripherals.boardspec import DEFAULT_BOARD, BoardSpecError, load_board
     from traces import STANDARD
     from traces.format import TraceError, read_trace
@@ -618,7 +619,7 @@ def _plots(rows, out: Path) -> None:
     axes[1].set_xlabel("RMS error (deg)")
     axes[1].legend()
     fig.tight_layout()
-    fig.savefig(out / "histograms.png", metadata={"Software": "c31-imu emulator.batch"})
+    fig.savefig(out / "histograms.png", metadata={"Software": "c31-imu frontend.batch"})
     plt.close(fig)
 
 
@@ -627,7 +628,7 @@ def _plots(rows, out: Path) -> None:
 # ---------------------------------------------------------------------------------------------
 def _parser():
     from .board_run import _Parser
-    from .core import add_option
+    from emulator.core import add_option
     p = _Parser(prog="python -m emulator batch", description="Many board runs, one report.")
     p.add_argument("spec", nargs="?", metavar="SPEC.toml")
     p.add_argument("--trace", action="append", default=[], metavar="GLOB")
@@ -748,7 +749,7 @@ def parse_jobs(text: str | None, tasks: int) -> int:
 
 def main(argv: list[str]) -> int:
     from .board_run import BoardRunError, parse_command_line
-    from .core import CoreError, choose
+    from emulator.core import CoreError, choose
     args = parse_command_line(_parser(), argv, "batch")
     if args is None:
         return 2
@@ -767,7 +768,7 @@ def main(argv: list[str]) -> int:
         if out.is_symlink():
             raise BatchError(f"--out {out}: is a symbolic link (not followed)")
         tasks = plan(spec, args.golden_dir)
-        from .core import announce
+        from emulator.core import announce
         announce()
         rows = run_batch(tasks, out, parse_jobs(args.jobs, len(tasks)), args.scheduler,
                          args.keep_outputs, args.plot)

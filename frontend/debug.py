@@ -54,11 +54,11 @@ import hashlib
 import sys
 from dataclasses import dataclass
 
-from . import fpu
-from .cpu import (INT_VECTOR_BASE, INTERRUPT_NAMES, ST_C, ST_CC, ST_CE, ST_CF, ST_GIE, ST_LUF, ST_LV, ST_N,
+from emulator import fpu
+from emulator.cpu import (INT_VECTOR_BASE, INTERRUPT_NAMES, ST_C, ST_CC, ST_CE, ST_CF, ST_GIE, ST_LUF, ST_LV, ST_N,
                   ST_OVM, ST_RM, ST_UF, ST_V, ST_Z, TINT0)
-from .isa import REG_NAMES
-from .onchip import BUS_CONTROL, TIMER_BASES, TIMER_COUNTER, TIMER_GCR, TIMER_PERIOD
+from emulator.isa import REG_NAMES
+from emulator.onchip import BUS_CONTROL, TIMER_BASES, TIMER_COUNTER, TIMER_GCR, TIMER_PERIOD
 
 #: ST flags as `info registers` spells them (SPRU031 3.1.7)
 ST_FLAGS = (("C", ST_C), ("V", ST_V), ("Z", ST_Z), ("N", ST_N), ("UF", ST_UF), ("LV", ST_LV),
@@ -141,8 +141,8 @@ class Session:
         self.hits: list[tuple[int, int]] = []
         self.bare = bare is not None
         if self.bare:
-            from .image import load_image
-            from .run import bare_reset, build_bare, load_into
+            from emulator.imagefile import load_image
+            from emulator.run import bare_reset, build_bare, load_into
             self.image = load_image(bare)
             self.bus, self.sched, self.cpu = build_bare(timing=True, core=core)
             load_into(self.bus, self.image)
@@ -571,7 +571,7 @@ class Session:
     # -- snapshots and going back (deterministic: forward again from the nearest snapshot) -------
     def state(self):
         """A snapshot of the whole machine now (restore() puts it back)."""
-        from .snapshot import take
+        from emulator.snapshot import take
         if self.board is not None:                # what the PCs received so far: read into
             for u in self.board.uarts.values():   # Python first (its chunks are shared by
                 if hasattr(u.host, "collect"):     # every snapshot; the machine keeps the rest)
@@ -582,7 +582,7 @@ class Session:
     def restore(self, snap) -> None:
         """Put back a snapshot of this session's machine (state() or an automatic one): the
         breakpoints, watchpoints and displays stay as they are now."""
-        from .snapshot import Snapshot, restore
+        from emulator.snapshot import Snapshot, restore
         if not isinstance(snap, Snapshot) or snap.meta is None or snap.meta[4] != id(self):
             raise DebugError("restore: not a snapshot of this session's machine")
         restore(snap)
@@ -711,7 +711,7 @@ class Session:
         return self._stop("step")
 
     def _decoded(self, address: int):
-        from .decode import decode
+        from emulator.decode import decode
         return decode(self.bus.peek(address), address)
 
     def next(self) -> Stop:
@@ -775,7 +775,7 @@ class Session:
 
     # -- looking ----------------------------------------------------------------------------------
     def disassemble(self, address: int, count: int = 10) -> list[str]:
-        from .disasm import disassemble
+        from emulator.disasm import disassemble
         names = {a: n for a, n in self._by_address.items()}
         out = []
         for k in range(count):
@@ -793,7 +793,7 @@ class Session:
         entry's return address (the entries the session saw, still on the stack) or the
         address after a CALL.  A frame-pointer-less stack is read this way by gdb too when it
         has no unwind table."""
-        from .bus import RAM1_START
+        from emulator.bus import RAM1_START
         sp = self.reg("sp")
         irq = {slot: (ret, names) for slot, ret, names in self._irq_frames
                if slot <= sp and self.bus.peek(slot) & 0xFFFFFF == ret}
@@ -1140,7 +1140,7 @@ def _fmt(v) -> str:
 
 def _parser():
     from .board_run import _Parser
-    from .core import add_option
+    from emulator.core import add_option
     p = _Parser(prog="python -m emulator debug",
                 description="Debug firmware on the board (or a bare program).")
     p.add_argument("--board", metavar="FILE")
@@ -1185,8 +1185,8 @@ def main(argv: list[str]) -> int:
                   file=sys.stderr)
             return 2
     try:
-        from .core import CoreError, choose
-        from .image import ImageError
+        from emulator.core import CoreError, choose
+        from emulator.image import ImageError
         core = choose(args.core)
         s = Session(board=args.board, image=args.image, firmware=args.firmware,
                     trace=args.trace, bare=args.bare,
@@ -1196,7 +1196,7 @@ def main(argv: list[str]) -> int:
     except (DebugError, ImageError, OSError, CoreError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    from .core import announce
+    from emulator.core import announce
     announce()
     cli = Cli(s)
     for line in script:

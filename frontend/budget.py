@@ -46,13 +46,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cpu as _cpu
-from .cpu import TINT0
-from .isa import FORMS, FORMS_BY_TOP9
+from emulator import cpu as _cpu
+from emulator.cpu import TINT0
+from emulator.isa import FORMS, FORMS_BY_TOP9
 
 
 def _firmware_constants():
-    from firmware.model import read_constants
+    from firmware.constants import read_constants
     return read_constants()
 
 
@@ -173,7 +173,7 @@ class BudgetMeter:
         self._missed = 0
         self._open: tuple[int, int] | None = None   # (start, missed) of the tick still open
         self._exec_total = 0
-        #: called with each block of the CPU's record as it is folded (emulator/vcd.py)
+        #: called with each block of the CPU's record as it is folded (frontend/vcd.py)
         self.on_log = None
         self.cpu.enable_budget_log()
 
@@ -285,7 +285,7 @@ class BudgetMeter:
         (decoded from the image), an interrupt or reset vector (the words of a section named
         "vectors") start a routine; every other label's cycles go to the routine before it.
         Largest first."""
-        from .decode import decode
+        from emulator.decode import decode
         per_label = self.routines()
         if self.image is None:
             return per_label

@@ -8,7 +8,7 @@
 Defaults: the paper's board (peripherals/boards/imu1996.toml), the project's firmware
 (firmware.build.build(): rebuilt from source when the image is stale), the default trace
 (traces.DEFAULT_TRACE), the whole trace, output in DEFAULT_OUT.
-  --image      a program image (TI COFF .out, Intel HEX, raw binary: emulator.image.load_image)
+  --image      a program image (TI COFF .out, Intel HEX, raw binary: emulator.imagefile.load_image)
   --firmware   an assembly source, assembled with the project's assembler the way firmware/build.py
                places the firmware (vectors, .text, .const in the EPROM; .bss in RAM block 0), its
                include path the firmware folder and the generated board.inc; --define NAME=VALUE
@@ -16,7 +16,7 @@ Defaults: the paper's board (peripherals/boards/imu1996.toml), the project's fir
   --clock MHZ  CLKIN in MHz instead of the board file's clkin_hz (H1 = CLKIN / 2)
   --budget-limit FRACTION  exit status 1 when the worst tick exceeds FRACTION of the 10 ms budget
                (default DEFAULT_BUDGET_LIMIT)
-  --plot       PNG plots (emulator.plot; needs matplotlib, the `plot` extra)
+  --plot       PNG plots (frontend.plot; needs matplotlib, the `plot` extra)
   --feed UART=FILE  bytes the far end of UART sends (peripherals.serialline.read_feed_file)
 
 Writes into the output folder (created if missing):
@@ -24,7 +24,7 @@ Writes into the output folder (created if missing):
                  fields in physical units (firmware/frames.py FIELDS), status, and, when the trace
                  has truth, true_roll/true_pitch/true_yaw interpolated from the trace at the
                  time the frame's data was measured (the start of its tick; see measured_times)
-  budget.json    the 10 ms budget report (emulator/budget.py)
+  budget.json    the 10 ms budget report (frontend/budget.py)
   serial.bin     UART 1's bytes as the PC decoded them
   serial.csv     t,uart,dir,byte: every byte on the UARTs' lines (t = end of the stop bit, s;
                  uart 1 or 2; dir out = sent by the board, in = sent to it by the far end:
@@ -54,7 +54,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .core import CoreError, add_option as add_core_option, choose as choose_core
+from emulator.core import CoreError, add_option as add_core_option, choose as choose_core
 
 #: output directory when --out is not given (the issue: `out/`)
 DEFAULT_OUT = "out"
@@ -134,7 +134,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("coff", "hex", "bin"))
     p.add_argument("--base", metavar="ADDR")
     p.add_argument("--vcd", metavar="FILE", help="write the board's signals as a Value Change "
-                                                 "Dump (emulator/vcd.py; the compiled core)")
+                                                 "Dump (frontend/vcd.py; the compiled core)")
     p.add_argument("--signals", metavar="LIST", help="--vcd: only these signals (names or "
                                                      "patterns, comma-separated)")
     p.add_argument("--bench", metavar="RUNS", help="run RUNS times, print the median real-time "
@@ -256,7 +256,7 @@ def assemble_firmware(source: str, spec, defines: dict[str, int]):
 
 def load_program(args, spec):
     """The Image to run: --image, --firmware, or the project's firmware."""
-    from emulator.image import load_image
+    from emulator.imagefile import load_image
     estimator = getattr(args, "estimator", None)     # `run` has the option; the debugger not
     if args.firmware:
         defines = _defines(args.define)
@@ -292,7 +292,7 @@ class BoardRun:
     result: object                # peripherals.board.RunResult
     report: dict                  # budget.json
     frames: list                  # firmware.frames.DecodedStream
-    ticks: list                   # emulator.budget.TickTable: every complete tick
+    ticks: list                   # frontend.budget.TickTable: every complete tick
     wall_s: float = 0.0           # host seconds (not written to any output file)
     _truth: object = None         # truth at the frames' measurement times (frame_truth)
 
@@ -333,7 +333,7 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
     the whole trace) and measure the budget.  feeds: (uart, [(t, byte)], where) triples.
     core: emulator.core's choice (None: the default).  compass: the board file's compass
     plugged in (True) or not (False); None: as the board file says.  vcd: (path, signals) to
-    write the board's signals as a Value Change Dump (emulator/vcd.py), whole or not at all."""
+    write the board's signals as a Value Change Dump (frontend/vcd.py), whole or not at all."""
     from firmware.frames import decode_stream
     from peripherals.board import Board, BoardError
 
@@ -362,7 +362,7 @@ def run_board(spec, image, trace, seconds: float | None = None, feeds=(), progre
         probe = None
         if vcd is not None:
             probe = _vcd_probe(board, vcd, meter)
-        from .core import announce
+        from emulator.core import announce
         announce()                          # the inputs are good: the run begins
         try:
             result = _run_in_steps(board, seconds, progress, meter, probe)
@@ -646,6 +646,21 @@ def rms_errors(run: BoardRun) -> dict | None:
     return out
 
 
+def plot_series(run: BoardRun) -> dict:
+    """What frontend.plot draws of a run, as plain arrays: each frame at the time its data was
+    measured (as frames.csv and the RMS in the summary), its truth and error there, the ticks."""
+    frames = run.frames
+    t = measured_times(run, frames) if len(frames) else []
+    truth = truth_at(run.trace, t) if len(frames) else None
+    est = {axis: _column(frames, axis) if len(frames) else [] for axis in ("roll", "pitch", "yaw")}
+    error = None if truth is None else {
+        axis: angle_error(est[axis], truth[f"true_{axis}"], wrap=axis == "yaw")
+        for axis in ("roll", "pitch", "yaw")}
+    return {"t": t, "est": est, "truth": truth, "error": error,
+            "tick_start": _column(run.ticks, "start"), "tick_cycles": _column(run.ticks, "cycles"),
+            "clock_hz": run.report["clock_hz"], "budget_cycles": run.report["budget_cycles"]}
+
+
 def serial_table(result, inbound: bool = False):
     """Every byte the hosts decoded, in time order (ties by UART name, then as decoded: what
     sorted(..., key=(time, uart)) gives): (times, uarts, which, values) with `uarts` the stream
@@ -703,7 +718,7 @@ def _chain(first: bytes, rest):
 
 def write_outputs(out: Path, run: BoardRun, summary_text: str) -> None:
     """Every result file (see the module docstring).  The long ones are built with numpy
-    (emulator/textout.py), byte for byte what Python's formatting gives."""
+    (frontend/textout.py), byte for byte what Python's formatting gives."""
     import numpy as np
 
     from firmware.frames import FIELD_NAMES
@@ -930,7 +945,7 @@ def main(argv: list[str]) -> int:
             write_outputs(folder.staging, run, text)
             if args.plot:
                 from .plot import plot_run
-                plot_run(run, folder.staging)
+                plot_run(plot_series(run), folder.staging)
             folder.commit()
         except OSError as e:
             raise BoardRunError(f"--out {args.out}: {e.strerror or e}") from None
@@ -957,7 +972,7 @@ def _bench(runs_text: str, spec, image, trace, seconds, feeds, timing=True, core
         raise BoardRunError(f"--bench: {runs_text!r} is not a whole number") from None
     if runs < 1:
         raise BoardRunError("--bench needs at least 1 run")
-    from .core import announce
+    from emulator.core import announce
     announce()
     factors = []
     for _ in range(runs):

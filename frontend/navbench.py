@@ -1,5 +1,5 @@
 """Roll/pitch accuracy and cost of the firmware's estimators beside open-source AHRS libraries:
-`python -m firmware.navbench [TRACE...] [--markdown]` (`make navbench`).
+`python -m frontend.navbench [TRACE...] [--markdown]` (`make navbench`).
 
 For every standard trace (traces.STANDARD: the generated profiles and the BROAD recordings, or
 the ones named) it prints the roll and pitch RMS error against the trace's truth of
@@ -155,8 +155,8 @@ def firmware_row(name: str, estimator: str) -> dict:
     """The emulated firmware variant on the whole trace: roll/pitch RMS of its frames (as the run
     summary), median and worst tick cycles, violations."""
     import traces
-    from emulator import board_run
-    from emulator.image import load_image
+    from . import board_run
+    from emulator.imagefile import load_image
     from firmware import build
     spec = board_run.board_spec(None, None)
     image = load_image(str(build.build(estimator=estimator)))
@@ -197,7 +197,7 @@ def library_rows(name: str, libs: dict) -> dict:
 
 def main(argv=None) -> int:
     import traces
-    ap = argparse.ArgumentParser(prog="python -m firmware.navbench", description=__doc__
+    ap = argparse.ArgumentParser(prog="python -m frontend.navbench", description=__doc__
                                  .split("\n\n")[0])
     ap.add_argument("traces", nargs="*", metavar="TRACE",
                     help="standard trace names (default: all of traces.STANDARD)")

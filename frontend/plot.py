@@ -1,7 +1,10 @@
 """PNG plots of a board run (`python -m emulator run --plot`): matplotlib is an optional extra.
 
     require_matplotlib()          # PlotError with an install hint when it is missing
-    plot_run(run, out_dir)        # attitude.png, error.png, budget.png; returns their paths
+    plot_run(series, out_dir)     # attitude.png, error.png, budget.png; returns their paths
+
+`series` is what the run gives to draw (frontend.board_run.plot_series): plain arrays, so this
+module needs nothing of the run's code.
 
 attitude.png: roll, pitch, yaw of the frames against the trace's truth; error.png: estimate -
 truth (yaw wrapped to +-180 deg); budget.png: cycles of every tick against the 10 ms budget.
@@ -32,18 +35,16 @@ def require_matplotlib():
     return plt
 
 
-def plot_run(run, out: Path) -> list[Path]:
+def plot_run(series: dict, out: Path) -> list[Path]:
+    """series: t (s, each frame's measurement time), est (roll/pitch/yaw of the frames, deg),
+    truth (true_roll/... at t, or None), error (roll/pitch/yaw estimate - truth, or None),
+    tick_start (H1 cycles), tick_cycles, clock_hz, budget_cycles."""
     import numpy as np
 
-    from .board_run import _column, angle_error, measured_times, truth_at
     plt = require_matplotlib()
     out = Path(out)
-    frames = run.frames
-    # each frame at the time its data was measured (as frames.csv and the RMS in the summary)
-    t = measured_times(run, frames) if len(frames) else []
-    truth = truth_at(run.trace, t) if len(frames) else None
-    est = {axis: _column(frames, axis) if len(frames) else [] for axis in ("roll", "pitch", "yaw")}
-    meta = {"Software": "c31-imu emulator.plot"}
+    t, est, truth = series["t"], series["est"], series["truth"]
+    meta = {"Software": "c31-imu frontend.plot"}
     paths = []
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=FIGSIZE)
@@ -60,8 +61,7 @@ def plot_run(run, out: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=FIGSIZE)
     if truth is not None:
         for axis in ("roll", "pitch", "yaw"):
-            ax.plot(t, angle_error(est[axis], truth[f"true_{axis}"],
-                                   wrap=axis == "yaw"), label=axis, lw=1)
+            ax.plot(t, series["error"][axis], label=axis, lw=1)
         ax.legend(loc="upper right")
     else:
         ax.set_title("the trace has no attitude truth")
@@ -71,10 +71,10 @@ def plot_run(run, out: Path) -> list[Path]:
     paths.append(_save(fig, out / "error.png", meta, plt))
 
     fig, ax = plt.subplots(figsize=FIGSIZE)
-    clock = run.report["clock_hz"]
-    budget = run.report["budget_cycles"]
-    starts = np.asarray(_column(run.ticks, "start"), dtype=np.float64)
-    cycles = np.asarray(_column(run.ticks, "cycles"), dtype=np.float64)
+    clock = series["clock_hz"]
+    budget = series["budget_cycles"]
+    starts = np.asarray(series["tick_start"], dtype=np.float64)
+    cycles = np.asarray(series["tick_cycles"], dtype=np.float64)
     ax.plot(starts / clock, 100.0 * cycles / budget, lw=0.8, label="cycles per tick")
     worst = int(cycles.max()) if len(cycles) else 0
     # the budget line when the ticks come near it, else a scale that shows the ticks themselves

@@ -283,7 +283,7 @@ class _CompiledSource:
         self.m.board_probe(True)
 
     def take(self) -> list:
-        from .cpu import IOF_IO, IOF_OUT
+        from emulator.cpu import IOF_IO, IOF_OUT
         raw = np.frombuffer(self.m.board_take_probes(), dtype=_PROBE)
         out: list = []
         p = self.p
@@ -408,8 +408,8 @@ class BoardProbe:
         out.append((tick + self._cs_cycles.get(region, 1) * self.tpc, n, "1"))
 
     def log(self, rows: np.ndarray) -> None:
-        """The CPU's budget log (emulator/budget.py: kind, bit, before, after, entry, match)."""
-        from .cpu import LOG_IDLE, LOG_INTERRUPT, TINT0
+        """The CPU's budget log (frontend/budget.py: kind, bit, before, after, entry, match)."""
+        from emulator.cpu import LOG_IDLE, LOG_INTERRUPT, TINT0
         out = self._pending
         tpc = self.tpc
         for kind, bit, before, after, _entry, match in rows.tolist():

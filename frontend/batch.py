@@ -736,14 +736,13 @@ def _write(path: Path, text: str) -> None:
 
 def parse_jobs(text: str | None, tasks: int) -> int:
     """--jobs: worker processes (default: every core), never more than the tasks."""
+    from .board_run import BoardRunError, _count
     if text is None:
         return max(1, min(tasks, os.cpu_count() or 1))
     try:
-        v = int(text)
-    except ValueError:
-        raise BatchError(f"--jobs: {text!r} is not a whole number") from None
-    if v < 1:
-        raise BatchError("--jobs must be >= 1")
+        v = _count(text, "--jobs", 1)
+    except BoardRunError as e:
+        raise BatchError(str(e)) from None
     return min(v, max(1, tasks))
 
 

@@ -966,12 +966,7 @@ def main(argv: list[str]) -> int:
 def _bench(runs_text: str, spec, image, trace, seconds, feeds, timing=True, core=None,
            compass=None) -> int:
     """--bench RUNS: the median real-time factor (emulated seconds per wall second)."""
-    try:
-        runs = int(runs_text)
-    except ValueError:
-        raise BoardRunError(f"--bench: {runs_text!r} is not a whole number") from None
-    if runs < 1:
-        raise BoardRunError("--bench needs at least 1 run")
+    runs = _count(runs_text, "--bench", 1)
     from emulator.core import announce
     announce()
     factors = []

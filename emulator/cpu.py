@@ -46,7 +46,8 @@ from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
 from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END, Bus,
                   BusError)
-from .timing import FETCH, READ, WRITE, INTERRUPT_ENTRY_CYCLES, MASKS_WITH
+from .timing import (FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE, INTERRUPT_ENTRY_CYCLES, MASKS_WITH,
+                     PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
                   REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST)
 
@@ -636,7 +637,17 @@ class CPU:
         """The hot loop with a timing model (see the module docstring): instructions with ideal
         fetch and data are charged here while the model's pipeline is canonical; the others go to
         the model.  Delay slots, RPTS, observers and LOPOWER leave for `_step`.  Hot path: the
-        fast branch costs one tuple unpack, two tests and, for group writers, the window update."""
+        fast branch costs one tuple unpack, two tests and, for group writers, the window update.
+
+        The steady path (model.steady_path, emulator.timing.STEADY_PATH): the firmware's shape,
+        an uncached external fetch on a free bus in a pipeline that fetches at `_ee - 2`, with at
+        most one data access, internal and to a free slot, and no register stall, is placed here
+        with `_place`'s own arithmetic for that case: the fetch takes the bus at fs = cyc - 2 for
+        1 + w cycles (w its wait states), D starts at fs + w + 1, R (a read) at fs + w + 2, E (a
+        write) at cyc + w + 1 and lasts the base cycles: cost w + base, w of it "wait".  A
+        one-cycle or flushing instruction leaves the shape again (`steady`); anything else goes
+        to `cost` and the model says whether the shape holds (TimingModel.steady_shape).  The
+        totals of these instructions are added at the end (they are sums)."""
         r = self.r
         hc = self.code
         lim = self._lim
@@ -646,18 +657,27 @@ class CPU:
         model = self._timing
         cost = model.cost
         ready = model._ready
+        cache = model.cache
+        ext = model._busy[RES_EXT]
+        busy = model._busy
+        capacity = model._capacity
+        block = model._block
+        use_steady = model.steady_path and not model.settings.notes
+        untaken_flushes = model.settings.untaken_branch_flushes
         acc = self._acc
         acc.clear()
         prof = self.profile
         pc = self.pc
         cyc = start = self.cycles
         n = 0
-        n_slow = 0                  # instructions timed by the model
+        n_slow = 0                  # instructions timed by the model or the steady path
         c_slow = 0                  # and their cycles
         n_flush = 0                 # flushing instructions charged here (their branch cycles)
+        s_n = s_base = s_branch = s_wait = 0     # the steady path's instructions and causes
         if model._ee != cyc:
             model.sync(cyc)
         fast = self._fast_mode = model.canonical()
+        steady = use_steady and model.steady_shape()
         if r[REG_ST] & ST_RM:
             re_ = r[REG_RE] & ADDRESS_MASK
             re1 = re_ + 1
@@ -678,6 +698,7 @@ class CPU:
                         c = cost(x[0], pc, acc, npc != pc + 1)[0]
                         acc.clear()
                         fast = self._fast_mode = model.canonical()
+                        steady = False          # asked again after the next cost()
                         n_slow += 1
                         c_slow += c
                     else:
@@ -691,13 +712,73 @@ class CPU:
                     fetch = x[1]
                     if fetch is not None:
                         acc.append(fetch)
-                    if model._ee != cyc:
-                        model.sync(cyc)
                     self._fast_mode = False
                     npc = h()
-                    c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                    c = -1
+                    if steady and fetch is not None and fetch[3] and len(acc) < 3 and \
+                            not cache.enabled and fetch[2] < 32:
+                        wt = model._wtab[fetch[2]]
+                        ds = cyc + wt - 1                       # D starts (fs + w + 1)
+                        if not (u and ready[u] > ds):
+                            es = ds + 2                         # E starts
+                            if len(acc) == 2:
+                                a = acc[1]
+                                if a[3]:
+                                    es = 0
+                                else:
+                                    res = block(a[0])
+                                    if res >= 0:
+                                        at = ds + 1 if a[1] == READ else es
+                                        b = busy[res]
+                                        k = b.get(at, 0)
+                                        if k < capacity[res]:
+                                            b[at] = k + 1
+                                        else:
+                                            es = 0
+                            if es:
+                                it = x[2]
+                                if it.flush:
+                                    flush = npc != pc + 1 or untaken_flushes
+                                    base = it.base if flush else 1
+                                else:
+                                    flush = False
+                                    base = it.base
+                                for k in range(cyc - 2, ds):
+                                    ext[k] = 1          # the bus is free after _ext_hw
+                                model._ext_hw = ds - 1
+                                ee = es + base - 1
+                                model._d_prev = es - 2
+                                model._r_prev = ds + 1
+                                model._e_prev = es
+                                model._ee = ee
+                                if w:
+                                    for m in w:
+                                        ready[m] = ee + 1
+                                c = wt + base
+                                s_n += 1
+                                s_wait += wt
+                                if flush:
+                                    model._fetch_after = ee - FLUSH_REFILL
+                                    if base > FLUSH_REFILL + 1:
+                                        s_base += base - FLUSH_REFILL - 1
+                                        s_branch += FLUSH_REFILL + 1
+                                    else:
+                                        s_base += 1
+                                        s_branch += base - 1
+                                    fast = True
+                                else:
+                                    s_base += base
+                                    fast = base == 1
+                                    steady = fast
+                                if not s_n & (PRUNE_EVERY - 1):
+                                    model._prune()
+                    if c < 0:
+                        if model._ee != cyc:
+                            model.sync(cyc)
+                        c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                        fast = self._fast_mode = model.canonical()
+                        steady = use_steady and model.steady_shape()
                     acc.clear()
-                    fast = self._fast_mode = model.canonical()
                     n_slow += 1
                     c_slow += c
                 cyc += c
@@ -727,6 +808,8 @@ class CPU:
             # the model's totals for the instructions charged here: base, and FLUSH_BRANCH of
             # each flushing instruction as "branch" (the model's own split)
             model.note_fast(n - n_slow, cyc - start - c_slow, n_flush)
+            if s_n:
+                model.note_steady(s_n, s_base, s_branch, s_wait)
 
     def _step(self):
         """One instruction with every check: delay slots, RPTS, breakpoints, observers, timing."""
@@ -743,7 +826,7 @@ class CPU:
         model = self._timing
         d = None
         if model is not None:
-            d, fetch = entry[5]
+            d, fetch = entry[5][:2]
             acc = self._acc
             acc.clear()
             if self._rpts and pc == self.r[REG_RE] & ADDRESS_MASK:
@@ -1094,7 +1177,7 @@ class CPU:
             fetch = None if ti is None else (pc, FETCH, ti[0], ti[1])
             dynamic = it.flush and not model.settings.untaken_branch_flushes and d.cond > 0
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
-                     (d, fetch))
+                     (d, fetch, it))
         if region is not None and region.device is None:
             if len(self.code) >= CODE_CACHE_ENTRIES:
                 self.code.clear()            # evicted whole: compiled again where run again

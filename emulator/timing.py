@@ -381,9 +381,16 @@ class InstructionCache:
 # --------------------------------------------------------------------------------------------------
 # The model
 # --------------------------------------------------------------------------------------------------
-_PRUNE_EVERY = 256
+#: the timelines drop entries more than _PRUNE_KEEP cycles behind the pipeline every
+#: PRUNE_EVERY placements (nothing is placed that far back)
+PRUNE_EVERY = 256
 _WTAB = 32                    # wait_states() table size (region RDY wait states 0..31)
 _PRUNE_KEEP = 64
+#: the CPU's timed loop places the firmware's common shape itself (CPU._timed's steady path;
+#: TimingModel.steady_path, off: every instruction the loop cannot charge itself goes to `cost`).
+#: Not a hardware fact: the same placement found with less work (tests/emulator/
+#: test_timing_steady.py runs programs both ways and compares every instruction's cycles).
+STEADY_PATH = True
 
 
 class TimingModel:
@@ -402,6 +409,9 @@ class TimingModel:
         self.totals = dict.fromkeys(CAUSES, 0)
         self.instructions = 0
         self.last_notes: tuple = ()
+        self.steady_path = STEADY_PATH
+        #: instructions the CPU's steady path placed (a count for tests and profiles)
+        self.steady_instructions = 0
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -417,6 +427,9 @@ class TimingModel:
         self._dma = [dict() for _ in RES_CAPACITY]     # slots the DMA holds (cause "dma")
         self._dma_delay = 0
         self._last_ext_read_end = -(1 << 40)
+        #: the last external-bus cycle any access (CPU or DMA) has taken (place_steady: the bus
+        #: is free from a cycle after it)
+        self._ext_hw = -(1 << 40)
         self._calls = 0
 
     def advance(self, cycles: int) -> None:
@@ -497,6 +510,8 @@ class TimingModel:
             else:
                 for k in range(c, c + dur):
                     busy[k] = busy.get(k, 0) + 1
+                if res == RES_EXT and c + dur > self._ext_hw:
+                    self._ext_hw = c + dur - 1
                 return c
 
     @staticmethod
@@ -523,7 +538,7 @@ class TimingModel:
             return -1
         busy[cycle] = k + 1
         self._calls += 1
-        if self._calls >= _PRUNE_EVERY:
+        if self._calls >= PRUNE_EVERY:
             self._calls = 0
             self._prune()
         return res
@@ -580,6 +595,27 @@ class TimingModel:
         flush = it.flush and (taken or self.settings.untaken_branch_flushes)
         base = it.base if flush or not it.flush else 1
         return self._place(base, flush, it.uses, it.writes, accesses, it.use_names)
+
+    def steady_shape(self) -> bool:
+        """True when the CPU's steady path may place the next instruction (emulator/cpu.py
+        CPU._timed): fetching may start at `_ee - 2`, D and R of the previous instruction leave
+        room for a fetch of any wait states there (`_r_prev <= _ee - 1`, `_e_prev <= _ee`), and
+        the external bus is free from `_ee - 2` on (nothing taken after `_ext_hw`)."""
+        fs = self._ee - 2
+        dp = self._d_prev
+        fa = self._fetch_after
+        return (dp if dp > fa else fa) == fs and self._r_prev <= fs + 1 and \
+            self._e_prev <= fs + 2 and self._ext_hw < fs
+
+    def note_steady(self, instructions: int, base: int, branch: int, wait: int) -> None:
+        """Totals of the instructions the CPU's steady path placed (their causes are base,
+        branch and wait only)."""
+        t = self.totals
+        t["base"] += base
+        t["branch"] += branch
+        t["wait"] += wait
+        self.instructions += instructions
+        self.steady_instructions += instructions
 
     def interrupt(self, accesses=()):
         """Interrupt entry (vector read and PC push in `accesses`): a CALL-like flush."""
@@ -673,6 +709,8 @@ class TimingModel:
                     k = s + EXT_WRITE_CYCLES + w
                     busy = self._busy[RES_EXT]
                     busy[k] = busy.get(k, 0) + 1
+                    if k > self._ext_hw:
+                        self._ext_hw = k
                     dur = EXT_WRITE_AFTER_READ_CYCLES + w
                 else:
                     dur = EXT_WRITE_CYCLES + w
@@ -693,7 +731,7 @@ class TimingModel:
             for m in MASKS_WITH[writes]:
                 ready[m] = ee + 1
         self._calls += 1
-        if self._calls >= _PRUNE_EVERY:
+        if self._calls >= PRUNE_EVERY:
             self._calls = 0
             self._prune()
         self.instructions += 1

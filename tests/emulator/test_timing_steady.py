@@ -1,0 +1,106 @@
+"""The Python core's steady path (emulator/cpu.py CPU._timed; TimingModel.steady_path) against the
+timing model's full placement (TimingModel.cost): the same programs run with the path on and off
+must give every instruction the same start cycle (so the same cycles), the same registers and
+memory, and the same model totals.  The expected values are the full placement's, which
+tests/emulator/test_timing*.py check against TI's rules; the path must also actually be taken."""
+import pytest
+
+from emulator import bench
+from emulator.bus import RAM0_START, RAM1_START
+
+
+def _record_starts(cpu, log):
+    """Wrap every compiled handler so that it logs (pc, the cycle its instruction starts): every
+    run path sets sched.now to that cycle before it calls the handler."""
+    orig = cpu._compile
+    sched = cpu.sched
+
+    def compile_(pc):
+        entry = orig(pc)
+        h = entry[0]
+
+        def logged():
+            log.append((pc, sched.now))
+            return h()
+        wrapped = (logged,) + tuple(entry[1:])
+        if cpu.code.get(pc) is entry:
+            cpu.code[pc] = wrapped
+        return wrapped
+    cpu._compile = compile_
+
+
+def _board(steady: bool, seconds: float):
+    from emulator.image import load_image
+    from firmware.build import build
+    from peripherals.board import Board
+    from peripherals.boardspec import DEFAULT_BOARD, load_board
+    from traces import DEFAULT_TRACE
+    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python")
+    board.load(load_image(str(build())))
+    board.cpu.timing.steady_path = steady
+    log = []
+    _record_starts(board.cpu, log)
+    board.cpu.enable_budget_log()
+    steps = []
+    for k in range(1, int(seconds * 100) + 1):             # 10 ms steps, as the budget meter's
+        board.run(k * 0.01, collect=False)
+        steps.append((list(board.cpu.r), board.cpu.pc, board.cpu.cycles,
+                      board.cpu.instructions))
+    return board, log, steps
+
+
+def test_firmware_on_the_board_same_cycles_with_and_without_the_steady_path():
+    on, log_on, steps_on = _board(True, 1.5)
+    off, log_off, steps_off = _board(False, 1.5)
+    m_on, m_off = on.cpu.timing, off.cpu.timing
+    assert m_off.steady_instructions == 0
+    # the path carried most of the firmware (fetches from the EPROM, internal data)
+    assert m_on.steady_instructions > 0.6 * on.cpu.instructions
+    assert len(log_on) == len(log_off) > 100_000
+    first = next((i for i, (a, b) in enumerate(zip(log_on, log_off)) if a != b), None)
+    assert first is None, f"instruction {first}: {log_on[first]} != {log_off[first]}"
+    assert steps_on == steps_off
+    assert m_on.totals == m_off.totals
+    assert m_on.instructions == m_off.instructions
+    assert on.cpu.take_log() == off.cpu.take_log()
+    assert on.cpu.take_profile() == off.cpu.take_profile()
+    ram = range(RAM0_START, RAM0_START + 0x800)
+    assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
+    rp, ro = on.result(1.5), off.result(1.5)
+    assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0
+
+
+def _kernel(kind, waits, steady, n=300):
+    cpu = bench._machine(bench.INT_LOOP if kind == "int" else bench.FLOAT_LOOP, True, waits,
+                         "python")
+    cpu.timing.steady_path = steady
+    if kind == "int":
+        cpu.set_reg("ar1", n)
+        cpu.set_reg("ar0", RAM0_START)
+        cpu.set_reg("ar2", RAM1_START)
+    else:
+        cpu.set_reg("rc", n)
+        cpu.set_reg("ar4", RAM0_START)
+        cpu.set_reg("ar5", RAM1_START)
+        for k in range(4):
+            cpu.bus.poke(RAM0_START + k, 0x00400000)
+            cpu.bus.poke(RAM1_START + k, 0xFF000000)
+    log = []
+    _record_starts(cpu, log)
+    reason = cpu.run(2_000_000)
+    return cpu, log, reason
+
+
+@pytest.mark.parametrize("kind", ["int", "float"])
+@pytest.mark.parametrize("waits", [0, 1, 2, 5])
+def test_bench_kernels_same_cycles_with_and_without_the_steady_path(kind, waits):
+    on, log_on, r_on = _kernel(kind, waits, True)
+    off, log_off, r_off = _kernel(kind, waits, False)
+    assert r_on == r_off
+    assert log_on == log_off and len(log_on) > 1000
+    assert (list(on.r), on.pc, on.cycles, on.instructions) == \
+        (list(off.r), off.pc, off.cycles, off.instructions)
+    assert on.timing.totals == off.timing.totals
+    assert off.timing.steady_instructions == 0
+    if waits:                        # the kernels run from external memory: the path is taken
+        assert on.timing.steady_instructions > 0

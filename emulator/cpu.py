@@ -44,8 +44,8 @@ CODE_OBJECTS_KEPT = 4096
 from .decode import Decoded, ShortFloat, Target, decode
 from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
-from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END, Bus,
-                  BusError)
+from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
+                  WORD_MASK, Bus, BusError)
 from .timing import (FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE, INTERRUPT_ENTRY_CYCLES, MASKS_WITH,
                      PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
@@ -135,6 +135,14 @@ PAR_MPY_NZ = "zero"
 FORBIDDEN_IN_SLOT = {"br", "brd", "call", "rptb", "bcond", "dbcond", "callcond", "trapcond",
                      "reticond", "retscond", "rpts", "idle", "idle2", "swi"}
 SPECIAL_REGS = {REG_ST, REG_IE, REG_IF, REG_IOF, REG_RS, REG_RE, REG_RC}
+
+
+#: RPTS of a NOP without operand: the repeats are charged at once (CPU._rpts_nops; the instance's
+#: rpts_nop_batch).  Not a hardware fact: the same cycles with less work (off: one _step each;
+#: tests/emulator/test_timing_steady.py runs programs both ways)
+RPTS_NOP_BATCH = True
+#: instruction words -> whether they are a NOP without an operand (CPU._rpts_nops)
+_PLAIN_NOP: dict[int, bool] = {}
 
 
 class Halt(Exception):
@@ -231,6 +239,7 @@ class CPU:
         self._acc_pc = 0                  # the instruction that made them
         self._tpages: list = [None] * NUM_PAGES    # timed mode: page -> (wait, external) cache
         self._rpts_first = False          # RPTS: the repeated instruction not yet fetched
+        self.rpts_nop_batch = RPTS_NOP_BATCH
         self._fast_mode = False           # the timed loop charges the current instruction itself
         self._placed: list = []           # its internal slots taken directly (see _place)
         self._placed_at = None
@@ -492,7 +501,9 @@ class CPU:
                 continue
             limit = min(nxt, end)
             try:
-                if self._delay or self._rpts or self._observers or self.lowpower or \
+                if self._rpts and self._rpts_nops(limit):
+                    pass
+                elif self._delay or self._rpts or self._observers or self.lowpower or \
                         self.breakpoints:
                     reason = self._step()
                     if self._idle_at is not None:
@@ -811,6 +822,48 @@ class CPU:
             if s_n:
                 model.note_steady(s_n, s_base, s_branch, s_wait)
 
+    def _rpts_nops(self, limit: int) -> bool:
+        """RPTS of a plain NOP (no operand), after its one fetch: each repeat costs one cycle and
+        changes nothing but RC, the cycles and the profile (with a timing model: when the
+        pipeline is in TimingModel.nop_shape, which such a repeat keeps), so the repeats up to
+        the last one, or to `limit` (the next event or the end of the run), are charged at once,
+        as `_step` would one at a time.  False (nothing done) when the case does not hold."""
+        r = self.r
+        pc = self.pc
+        rc = r[REG_RC]
+        # (_rpts_first: with a model, the first repeat's fetch is still to be placed)
+        if not self.rpts_nop_batch or self._rpts_first and self._timing is not None or \
+                self._delay or self._observers or self.lowpower or self.breakpoints or \
+                not 0 < rc < 0x80000000 or pc != r[REG_RE] & ADDRESS_MASK or \
+                not r[REG_ST] & ST_RM or self.halt_pending:
+            return False
+        k = min(rc, limit - self.cycles)
+        if k < 1:
+            return False
+        word = self.bus.peek(pc)
+        plain = _PLAIN_NOP.get(word)
+        if plain is None:
+            d = decode(word, pc)
+            plain = _PLAIN_NOP[word] = d.form is not None and d.form.sem == "nop" and \
+                d.form.cycles == 1 and not isinstance(d.raw.get("src"), Indirect)
+        if not plain:
+            return False
+        model = self._timing
+        if model is not None:
+            if model._ee != self.cycles:
+                model.sync(self.cycles)
+            if not model.nop_shape():
+                return False
+            model.note_nops(k)
+        self.pc_of_current_instruction = pc
+        self.sched.now = self.cycles + k - 1         # as after the last of them
+        if self.profile is not None:
+            self.profile[pc] = self.profile.get(pc, 0) + k
+        self.cycles += k
+        self.instructions += k
+        r[REG_RC] = rc - k
+        return True
+
     def _step(self):
         """One instruction with every check: delay slots, RPTS, breakpoints, observers, timing."""
         pc = self.pc
@@ -901,7 +954,8 @@ class CPU:
     def _rd_t(self, a, pc):
         """Timed mode: a read off the inline path; recorded unless it is ideal memory."""
         self.pc_of_current_instruction = pc
-        ti = self._tinfo(a)
+        ti = self._tpages[a >> PAGE_BITS]
+        ti = self._tinfo(a) if ti is None else ti[0]
         if ti is None:
             v = self.bus.read(a)
             if self._trp is not None:
@@ -916,8 +970,16 @@ class CPU:
     def _wr_t(self, a, v, pc):
         """Timed mode: a write off the inline path; recorded unless it is ideal memory."""
         self.pc_of_current_instruction = pc
-        ti = self._tinfo(a)
-        self.bus.write(a, v)
+        pg = a >> PAGE_BITS
+        ti = self._tpages[pg]
+        ti = self._tinfo(a) if ti is None else ti[0]
+        page = self.bus.wpages[pg] if self._twp is not None else None
+        if page is not None:
+            # a whole page of plain writable memory, not observed: what Bus.write does there
+            page[a & PAGE_MASK] = v & WORD_MASK
+            self.code.pop(a, None)
+        else:
+            self.bus.write(a, v)
         if ti is None:
             if self._trp is not None:
                 p = a >> PAGE_BITS

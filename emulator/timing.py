@@ -607,6 +607,27 @@ class TimingModel:
         return (dp if dp > fa else fa) == fs and self._r_prev <= fs + 1 and \
             self._e_prev <= fs + 2 and self._ext_hw < fs
 
+    def nop_shape(self) -> bool:
+        """True when an instruction with no fetch, no data access, no register group and one
+        base cycle (an RPTS-repeated NOP) costs one cycle and leaves the pipeline as
+        `sync(_ee + 1)` does, so in this shape again: fetching may start at `_ee - 2` and the
+        previous D and R ended by `_ee - 1` and `_ee` (`_place`: D at _ee - 1, R at _ee, E at
+        _ee + 1)."""
+        dp = self._d_prev
+        fa = self._fetch_after
+        return (dp if dp > fa else fa) == self._ee - 2 and self._r_prev <= self._ee - 1 and \
+            self._e_prev <= self._ee
+
+    def note_nops(self, k: int) -> None:
+        """`k` instructions placed in `nop_shape` (CPU._rpts_nops): one base cycle each."""
+        self.sync(self._ee + k)
+        self.totals["base"] += k
+        self.instructions += k
+        self._calls += k
+        if self._calls >= PRUNE_EVERY:
+            self._calls = 0
+            self._prune()
+
     def note_steady(self, instructions: int, base: int, branch: int, wait: int) -> None:
         """Totals of the instructions the CPU's steady path placed (their causes are base,
         branch and wait only)."""

@@ -1,8 +1,11 @@
-"""The Python core's steady path (emulator/cpu.py CPU._timed; TimingModel.steady_path) against the
-timing model's full placement (TimingModel.cost): the same programs run with the path on and off
-must give every instruction the same start cycle (so the same cycles), the same registers and
-memory, and the same model totals.  The expected values are the full placement's, which
-tests/emulator/test_timing*.py check against TI's rules; the path must also actually be taken."""
+"""The Python core's shortcuts against its one-instruction-at-a-time reference: the timed loop's
+steady path (emulator/cpu.py CPU._timed; TimingModel.steady_path) against the timing model's full
+placement (TimingModel.cost), and the RPTS NOP batch (CPU._rpts_nops; CPU.rpts_nop_batch) against
+one `_step` per repeat.  The same programs run with the shortcuts on and off must give every
+instruction the same start cycle (so the same cycles; the batched NOP repeats call no handler and
+are left out of that comparison), the same registers, memory, profile and model totals.  The
+expected values are the reference's, which tests/emulator/test_timing*.py and test_cpu*.py check
+against TI's rules; the shortcuts must also actually be taken."""
 import pytest
 
 from emulator import bench
@@ -29,6 +32,18 @@ def _record_starts(cpu, log):
     cpu._compile = compile_
 
 
+def _not_nop_repeats(cpu, log):
+    """The log without the instructions at NOP words (RPTS's batched repeats call no handler)."""
+    return [e for e in log if not _is_plain_nop(cpu.bus.peek(e[0]))]
+
+
+def _is_plain_nop(word):
+    from emulator.asm.operands import Indirect
+    from emulator.decode import decode
+    d = decode(word, 0)
+    return d.form is not None and d.form.sem == "nop" and not isinstance(d.raw.get("src"), Indirect)
+
+
 def _board(steady: bool, seconds: float):
     from emulator.image import load_image
     from firmware.build import build
@@ -38,6 +53,7 @@ def _board(steady: bool, seconds: float):
     board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python")
     board.load(load_image(str(build())))
     board.cpu.timing.steady_path = steady
+    board.cpu.rpts_nop_batch = steady
     log = []
     _record_starts(board.cpu, log)
     board.cpu.enable_budget_log()
@@ -49,13 +65,15 @@ def _board(steady: bool, seconds: float):
     return board, log, steps
 
 
-def test_firmware_on_the_board_same_cycles_with_and_without_the_steady_path():
+def test_firmware_on_the_board_same_cycles_with_and_without_the_shortcuts():
     on, log_on, steps_on = _board(True, 1.5)
     off, log_off, steps_off = _board(False, 1.5)
     m_on, m_off = on.cpu.timing, off.cpu.timing
     assert m_off.steady_instructions == 0
     # the path carried most of the firmware (fetches from the EPROM, internal data)
     assert m_on.steady_instructions > 0.6 * on.cpu.instructions
+    assert len(log_on) < len(log_off)                      # the NOP repeats were batched
+    log_on, log_off = _not_nop_repeats(on.cpu, log_on), _not_nop_repeats(off.cpu, log_off)
     assert len(log_on) == len(log_off) > 100_000
     first = next((i for i, (a, b) in enumerate(zip(log_on, log_off)) if a != b), None)
     assert first is None, f"instruction {first}: {log_on[first]} != {log_off[first]}"
@@ -104,3 +122,58 @@ def test_bench_kernels_same_cycles_with_and_without_the_steady_path(kind, waits)
     assert off.timing.steady_instructions == 0
     if waits:                        # the kernels run from external memory: the path is taken
         assert on.timing.steady_instructions > 0
+
+
+RPTS_PROGRAM = """
+        .text
+start:  ldi 0, r0
+        ldi 3, r1
+loop:   rpts 40
+        nop
+        addi 1, r0
+        rpts 0
+        nop
+        rpts 2
+        nop *ar0++
+        rpts 5
+        nop r3
+        sti r0, *ar2
+        rpts 7
+        nop
+        subi 1, r1
+        bnz loop
+        idle
+"""
+
+
+@pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
+@pytest.mark.parametrize("chunk", [None, 7])
+def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
+    """RPTS n NOP (also n = 0, NOP with an operand, a run stopped every few cycles: a batch ends
+    at the run's limit) with and without the batch."""
+    out = []
+    for batch in (True, False):
+        cpu = bench._machine(RPTS_PROGRAM, timing, waits, "python")
+        cpu.rpts_nop_batch = batch
+        cpu.set_reg("ar0", RAM0_START)
+        cpu.set_reg("ar2", RAM1_START)
+        cpu.enable_budget_log()
+        log = []
+        _record_starts(cpu, log)
+        if chunk is None:
+            reason = cpu.run(100_000)
+        else:
+            for _ in range(100_000):
+                reason = cpu.run(chunk)
+                if reason is not None:
+                    break
+        out.append((reason, list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions,
+                    cpu.take_profile(), _not_nop_repeats(cpu, log),
+                    cpu.timing.totals if timing else None, cpu.bus.peek(RAM1_START)))
+    assert out[0] == out[1]
+    reason, r, pc, cycles, instructions, profile = out[0][:6]
+    assert reason == "idle"
+    assert r[0] & 0xFFFFFFFF == 3 and cpu.bus.peek(RAM1_START) == 3
+    # hand count: 2 + 3 passes of 68 (RPTS n runs its instruction n + 1 times: 41 + 1 + 3 +
+    # 6 + 8 repeats, 5 RPTS, ADDI, STI, SUBI, BNZ) + IDLE
+    assert instructions == 2 + 3 * 68 + 1

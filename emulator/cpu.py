@@ -46,8 +46,8 @@ from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
 from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
                   WORD_MASK, Bus, BusError)
-from .timing import (FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE, INTERRUPT_ENTRY_CYCLES, MASKS_WITH,
-                     PRUNE_EVERY)
+from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE,
+                     INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
                   REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST)
 
@@ -672,7 +672,7 @@ class CPU:
         ext = model._busy[RES_EXT]
         busy = model._busy
         capacity = model._capacity
-        block = model._block
+        block_of_page = BLOCK_OF_PAGE
         use_steady = model.steady_path and not model.settings.notes
         untaken_flushes = model.settings.untaken_branch_flushes
         acc = self._acc
@@ -720,76 +720,83 @@ class CPU:
                             n_flush += 1
                 else:
                     # the model times it: a slow fetch, a register stall, a non-canonical pipeline
-                    fetch = x[1]
-                    if fetch is not None:
-                        acc.append(fetch)
                     self._fast_mode = False
                     npc = h()
-                    c = -1
-                    if steady and fetch is not None and fetch[3] and len(acc) < 3 and \
-                            not cache.enabled and fetch[2] < 32:
-                        wt = model._wtab[fetch[2]]
+                    # the steady path (the docstring); the fetch is not in acc (the order of the
+                    # accesses given to cost() does not matter but for the data among themselves)
+                    if steady and x[4] >= 0 and len(acc) < 2 and not cache.enabled:
+                        wt = model._wtab[x[4]]
                         ds = cyc + wt - 1                       # D starts (fs + w + 1)
-                        if not (u and ready[u] > ds):
-                            es = ds + 2                         # E starts
-                            if len(acc) == 2:
-                                a = acc[1]
-                                if a[3]:
-                                    es = 0
-                                else:
-                                    res = block(a[0])
-                                    if res >= 0:
-                                        at = ds + 1 if a[1] == READ else es
-                                        b = busy[res]
-                                        k = b.get(at, 0)
-                                        if k < capacity[res]:
-                                            b[at] = k + 1
-                                        else:
-                                            es = 0
-                            if es:
-                                it = x[2]
-                                if it.flush:
-                                    flush = npc != pc + 1 or untaken_flushes
-                                    base = it.base if flush else 1
-                                else:
-                                    flush = False
-                                    base = it.base
-                                for k in range(cyc - 2, ds):
-                                    ext[k] = 1          # the bus is free after _ext_hw
-                                model._ext_hw = ds - 1
-                                ee = es + base - 1
-                                model._d_prev = es - 2
-                                model._r_prev = ds + 1
-                                model._e_prev = es
-                                model._ee = ee
-                                if w:
-                                    for m in w:
-                                        ready[m] = ee + 1
-                                c = wt + base
-                                s_n += 1
-                                s_wait += wt
-                                if flush:
-                                    model._fetch_after = ee - FLUSH_REFILL
-                                    if base > FLUSH_REFILL + 1:
-                                        s_base += base - FLUSH_REFILL - 1
-                                        s_branch += FLUSH_REFILL + 1
+                        es = ds + 2                             # E starts
+                        if u and ready[u] > ds:
+                            es = 0
+                        elif acc:
+                            a = acc[0]
+                            if a[3]:
+                                es = 0
+                            else:
+                                res = block_of_page[a[0] >> PAGE_BITS]
+                                if res >= 0:
+                                    at = ds + 1 if a[1] == READ else es     # R / E
+                                    b = busy[res]
+                                    k = b.get(at, 0)
+                                    if k < capacity[res]:
+                                        b[at] = k + 1
                                     else:
-                                        s_base += 1
-                                        s_branch += base - 1
-                                    fast = True
+                                        es = 0
+                    else:
+                        es = 0
+                    if es:
+                        if acc:
+                            acc.clear()
+                        base = x[2]
+                        for k in range(cyc - 2, ds):
+                            ext[k] = 1                  # the bus is free after _ext_hw
+                        model._ext_hw = ds - 1
+                        if x[3]:
+                            # a flushing instruction: as cost(), a condition found false may
+                            # leave it one unflushed cycle (untaken_branch_flushes)
+                            if npc != pc + 1 or untaken_flushes:
+                                ee = es + base - 1
+                                model._fetch_after = ee - FLUSH_REFILL
+                                if base > FLUSH_REFILL + 1:
+                                    s_base += base - FLUSH_REFILL - 1
+                                    s_branch += FLUSH_REFILL + 1
                                 else:
-                                    s_base += base
-                                    fast = base == 1
-                                    steady = fast
-                                if not s_n & (PRUNE_EVERY - 1):
-                                    model._prune()
-                    if c < 0:
+                                    s_base += 1
+                                    s_branch += base - 1
+                                fast = True
+                            else:
+                                base = 1
+                                ee = es
+                                s_base += 1
+                                fast = True
+                        else:
+                            ee = es + base - 1
+                            s_base += base
+                            fast = steady = base == 1
+                        model._d_prev = ds
+                        model._r_prev = ds + 1
+                        model._e_prev = es
+                        model._ee = ee
+                        if w:
+                            for m in w:
+                                ready[m] = ee + 1
+                        c = wt + base
+                        s_n += 1
+                        s_wait += wt
+                        if not s_n & (PRUNE_EVERY - 1):
+                            model._prune()
+                    else:
+                        fetch = x[1]
+                        if fetch is not None:
+                            acc.append(fetch)
                         if model._ee != cyc:
                             model.sync(cyc)
                         c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                        acc.clear()
                         fast = self._fast_mode = model.canonical()
                         steady = use_steady and model.steady_shape()
-                    acc.clear()
                     n_slow += 1
                     c_slow += c
                 cyc += c
@@ -1238,8 +1245,12 @@ class CPU:
             ti = self._tinfo(pc)
             fetch = None if ti is None else (pc, FETCH, ti[0], ti[1])
             dynamic = it.flush and not model.settings.untaken_branch_flushes and d.cond > 0
+            # (... (decoded, fetch, table cycles, flush, the fetch's RDY wait states when the
+            # timed loop's steady path may place it: an external fetch, else -1))
+            srdy = fetch[2] if fetch is not None and fetch[3] and fetch[2] < len(model._wtab) \
+                else -1
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
-                     (d, fetch, it))
+                     (d, fetch, it.base, it.flush, srdy))
         if region is not None and region.device is None:
             if len(self.code) >= CODE_CACHE_ENTRIES:
                 self.code.clear()            # evicted whole: compiled again where run again

@@ -393,6 +393,19 @@ _PRUNE_KEEP = 64
 STEADY_PATH = True
 
 
+def _page_blocks() -> list:
+    """TimingModel._block of every 1K page (the internal blocks and the peripheral bus are whole
+    pages; checked here)."""
+    from .bus import NUM_PAGES, PAGE_BITS, PAGE_MASK
+    out = []
+    for p in range(NUM_PAGES):
+        lo = p << PAGE_BITS
+        res = TimingModel._block(lo)
+        assert TimingModel._block(lo + PAGE_MASK) == res, hex(lo)
+        out.append(res)
+    return out
+
+
 class TimingModel:
     """Stateful per-instruction cost: see the module docstring and docs/timing.md."""
 
@@ -801,3 +814,7 @@ class TimingModel:
             t[k] = t.get(k, 0) + v
         self.last_notes = tuple(notes) if notes is not None else ()
         return cycles, causes
+
+
+#: the resource of an internal address by its page (the CPU's steady path: one list index)
+BLOCK_OF_PAGE = _page_blocks()

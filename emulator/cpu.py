@@ -667,6 +667,7 @@ class CPU:
         compile_ = self._compile
         model = self._timing
         cost = model.cost
+        place = model._place
         ready = model._ready
         cache = model.cache
         ext = model._busy[RES_EXT]
@@ -793,7 +794,15 @@ class CPU:
                             acc.append(fetch)
                         if model._ee != cyc:
                             model.sync(cyc)
-                        c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                        if use_steady:
+                            # cost() without its lookups and causes dict (TimingModel._place lean)
+                            flush = x[3]
+                            if flush and npc == pc + 1 and not untaken_flushes:
+                                c = place(1, False, u, x[5], acc, "", True)[0]
+                            else:
+                                c = place(x[2], flush, u, x[5], acc, "", True)[0]
+                        else:
+                            c = cost(x[0], pc, acc, npc != pc + 1)[0]
                         acc.clear()
                         fast = self._fast_mode = model.canonical()
                         steady = use_steady and model.steady_shape()
@@ -1246,11 +1255,11 @@ class CPU:
             fetch = None if ti is None else (pc, FETCH, ti[0], ti[1])
             dynamic = it.flush and not model.settings.untaken_branch_flushes and d.cond > 0
             # (... (decoded, fetch, table cycles, flush, the fetch's RDY wait states when the
-            # timed loop's steady path may place it: an external fetch, else -1))
+            # timed loop's steady path may place it: an external fetch, else -1, groups written))
             srdy = fetch[2] if fetch is not None and fetch[3] and fetch[2] < len(model._wtab) \
                 else -1
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
-                     (d, fetch, it.base, it.flush, srdy))
+                     (d, fetch, it.base, it.flush, srdy, it.writes))
         if region is not None and region.device is None:
             if len(self.code) >= CODE_CACHE_ENTRIES:
                 self.code.clear()            # evicted whole: compiled again where run again

@@ -668,7 +668,9 @@ class TimingModel:
             cyc += extra
         return cyc, causes
 
-    def _place(self, base, flush, uses, writes, accesses, use_names):
+    def _place(self, base, flush, uses, writes, accesses, use_names, lean=False):
+        """Place one instruction (or interrupt entry); (cycles, causes).  `lean` (the CPU's timed
+        loop, notes off): the causes go to `totals` only and None is returned for them."""
         notes = [] if self.settings.notes else None
         wtab = self._wtab
         self._dma_delay = 0
@@ -792,6 +794,17 @@ class TimingModel:
         rest -= dm
         wt = waits if waits < rest else rest
         mem = rest - wt
+        if lean and notes is None:
+            # the same sums as the causes dict below gives totals
+            t = self.totals
+            t["base"] += b
+            t["branch"] += br
+            t["register"] += rg
+            if dm:
+                t["dma"] = t.get("dma", 0) + dm
+            t["wait"] += wt
+            t["memory"] += mem
+            return cycles, None
         causes = {"base": b}
         if br:
             causes["branch"] = br

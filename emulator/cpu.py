@@ -23,8 +23,10 @@ timed loop `_timed()` only calls the model for instructions that need it.  An in
 fetch and data are ideal memory (not the external bus, not RAM0/RAM1/the peripheral bus: the bare
 runner's flat RAM) and which does not stall costs exactly its base cycles when the model's pipeline
 is canonical (`TimingModel.canonical`), and keeps it canonical; the loop charges those inline and
-keeps the register-conflict windows (`model._ready`) itself.  Everything else (a fetch from the
-external bus or internal RAM, a data access there, a register stall) goes to `model.cost()`.
+keeps the register-conflict windows (`model._ready`) itself.  The firmware's shape, an uncached
+external fetch on a free bus with at most one free internal data slot and no stall, the loop
+places itself too (the steady path, `_timed`'s docstring); everything else (a fetch from internal
+RAM, an external data access, a register stall, a busy bus) goes to the model's placement.
 
 Settings (named; documentation silent or unclear):
   AR_MODIFY_BITS, OVM_ALL_DESTINATIONS, INTERRUPT_ENTRY_CYCLES, INT_PIN_MODE,

@@ -143,6 +143,10 @@ SPECIAL_REGS = {REG_ST, REG_IE, REG_IF, REG_IOF, REG_RS, REG_RE, REG_RC}
 #: rpts_nop_batch).  Not a hardware fact: the same cycles with less work (off: one _step each;
 #: tests/emulator/test_timing_steady.py runs programs both ways)
 RPTS_NOP_BATCH = True
+#: after a call for attention the hot loops go on by themselves when run() would start them again
+#: at once (CPU._resume; the instance's resume_after_attention).  Not a hardware fact: the same
+#: run without the way out and in (off: the loop ends; tests/emulator/test_timing_steady.py)
+RESUME_AFTER_ATTENTION = True
 #: instruction words -> whether they are a NOP without an operand (CPU._rpts_nops)
 _PLAIN_NOP: dict[int, bool] = {}
 
@@ -242,6 +246,7 @@ class CPU:
         self._tpages: list = [None] * NUM_PAGES    # timed mode: page -> (wait, external) cache
         self._rpts_first = False          # RPTS: the repeated instruction not yet fetched
         self.rpts_nop_batch = RPTS_NOP_BATCH
+        self.resume_after_attention = RESUME_AFTER_ATTENTION
         self._fast_mode = False           # the timed loop charges the current instruction itself
         self._placed: list = []           # its internal slots taken directly (see _place)
         self._placed_at = None
@@ -639,12 +644,42 @@ class CPU:
                         else:
                             r[21] &= ~0x100
                             re_ = re1 = -5
+                    if not lim[0]:
+                        # a call for attention: go on here when run() would come straight back
+                        limit = lim[0] = self._resume(limit, cyc)
+                        if r[21] & 0x100:
+                            re_ = r[26] & 0xFFFFFF
+                            re1 = re_ + 1
+                        else:
+                            re_ = re1 = -5
                 pc = npc
         finally:
             self.pc = pc
             self.cycles = cyc
             self.instructions += n
             self.pc_of_current_instruction = pc
+
+    def _resume(self, limit: int, cycle: int) -> int:
+        """The hot loops after a call for attention (`_lim[0] = 0`) at `cycle`: the limit to go
+        on with when run()'s loop would start the same loop again at once - no halt, IDLE, delay
+        slot, RPTS, observer, breakpoint or LOPOWER, no interrupt to take, no event due - else 0
+        (the loop ends).  What run() would do on the way when no event is due, the INTn level
+        latch of `_check_interrupts`, is done here; `limit` becomes the next event's cycle if
+        that is sooner (a device scheduled one)."""
+        if not self.resume_after_attention or self.halt_pending or self.idle or self._delay or \
+                self._rpts or self._observers or self.lowpower or self.breakpoints:
+            return 0
+        nxt = self.sched.next_cycle()
+        if nxt < limit:
+            limit = nxt
+        if cycle >= limit:
+            return 0
+        r = self.r
+        if INT_PIN_MODE == "level":
+            r[REG_IF] |= ~self.pins & 0xF
+        if r[REG_IF] & r[REG_IE] & CPU_INT_MASK and r[REG_ST] & ST_GIE:
+            return 0
+        return limit
 
     def _timed(self, limit: int) -> None:
         """The hot loop with a timing model (see the module docstring): instructions with ideal
@@ -825,6 +860,14 @@ class CPU:
                             npc = r[25] & 0xFFFFFF
                         else:
                             r[21] &= ~0x100
+                            re_ = re1 = -5
+                    if not lim[0]:
+                        # a call for attention: go on here when run() would come straight back
+                        limit = lim[0] = self._resume(limit, cyc)
+                        if r[21] & 0x100:
+                            re_ = r[26] & 0xFFFFFF
+                            re1 = re_ + 1
+                        else:
                             re_ = re1 = -5
                 pc = npc
         finally:

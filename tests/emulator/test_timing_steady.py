@@ -1,7 +1,8 @@
 """The Python core's shortcuts against its one-instruction-at-a-time reference: the timed loop's
 steady path (emulator/cpu.py CPU._timed; TimingModel.steady_path) against the timing model's full
-placement (TimingModel.cost), and the RPTS NOP batch (CPU._rpts_nops; CPU.rpts_nop_batch) against
-one `_step` per repeat.  The same programs run with the shortcuts on and off must give every
+placement (TimingModel.cost), the RPTS NOP batch (CPU._rpts_nops; CPU.rpts_nop_batch) against
+one `_step` per repeat, and the hot loops going on after a call for attention (CPU._resume;
+CPU.resume_after_attention) against ending and starting again.  The same programs run with the shortcuts on and off must give every
 instruction the same start cycle (so the same cycles; the batched NOP repeats call no handler and
 are left out of that comparison), the same registers, memory, profile and model totals.  The
 expected values are the reference's, which tests/emulator/test_timing*.py and test_cpu*.py check
@@ -44,16 +45,22 @@ def _is_plain_nop(word):
     return d.form is not None and d.form.sem == "nop" and not isinstance(d.raw.get("src"), Indirect)
 
 
-def _board(steady: bool, seconds: float):
+def _shortcuts(cpu, on: bool) -> None:
+    if cpu.timing is not None:
+        cpu.timing.steady_path = on
+    cpu.rpts_nop_batch = on
+    cpu.resume_after_attention = on
+
+
+def _board(steady: bool, seconds: float, timing: bool = True):
     from emulator.image import load_image
     from firmware.build import build
     from peripherals.board import Board
     from peripherals.boardspec import DEFAULT_BOARD, load_board
     from traces import DEFAULT_TRACE
-    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python")
+    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python", timing=timing)
     board.load(load_image(str(build())))
-    board.cpu.timing.steady_path = steady
-    board.cpu.rpts_nop_batch = steady
+    _shortcuts(board.cpu, steady)
     log = []
     _record_starts(board.cpu, log)
     board.cpu.enable_budget_log()
@@ -65,33 +72,35 @@ def _board(steady: bool, seconds: float):
     return board, log, steps
 
 
-def test_firmware_on_the_board_same_cycles_with_and_without_the_shortcuts():
-    on, log_on, steps_on = _board(True, 1.5)
-    off, log_off, steps_off = _board(False, 1.5)
-    m_on, m_off = on.cpu.timing, off.cpu.timing
-    assert m_off.steady_instructions == 0
-    # the path carried most of the firmware (fetches from the EPROM, internal data)
-    assert m_on.steady_instructions > 0.6 * on.cpu.instructions
+@pytest.mark.parametrize("timing,seconds", [(True, 1.5), (False, 1.0)])
+def test_firmware_on_the_board_same_cycles_with_and_without_the_shortcuts(timing, seconds):
+    on, log_on, steps_on = _board(True, seconds, timing)
+    off, log_off, steps_off = _board(False, seconds, timing)
+    if timing:
+        m_on, m_off = on.cpu.timing, off.cpu.timing
+        assert m_off.steady_instructions == 0
+        # the path carried most of the firmware (fetches from the EPROM, internal data)
+        assert m_on.steady_instructions > 0.6 * on.cpu.instructions
+        assert m_on.totals == m_off.totals
+        assert m_on.instructions == m_off.instructions
     assert len(log_on) < len(log_off)                      # the NOP repeats were batched
     log_on, log_off = _not_nop_repeats(on.cpu, log_on), _not_nop_repeats(off.cpu, log_off)
     assert len(log_on) == len(log_off) > 100_000
     first = next((i for i, (a, b) in enumerate(zip(log_on, log_off)) if a != b), None)
     assert first is None, f"instruction {first}: {log_on[first]} != {log_off[first]}"
     assert steps_on == steps_off
-    assert m_on.totals == m_off.totals
-    assert m_on.instructions == m_off.instructions
     assert on.cpu.take_log() == off.cpu.take_log()
     assert on.cpu.take_profile() == off.cpu.take_profile()
     ram = range(RAM0_START, RAM0_START + 0x800)
     assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
-    rp, ro = on.result(1.5), off.result(1.5)
+    rp, ro = on.result(seconds), off.result(seconds)
     assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0
 
 
 def _kernel(kind, waits, steady, n=300):
     cpu = bench._machine(bench.INT_LOOP if kind == "int" else bench.FLOAT_LOOP, True, waits,
                          "python")
-    cpu.timing.steady_path = steady
+    _shortcuts(cpu, steady)
     if kind == "int":
         cpu.set_reg("ar1", n)
         cpu.set_reg("ar0", RAM0_START)
@@ -154,7 +163,7 @@ def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
     out = []
     for batch in (True, False):
         cpu = bench._machine(RPTS_PROGRAM, timing, waits, "python")
-        cpu.rpts_nop_batch = batch
+        _shortcuts(cpu, batch)
         cpu.set_reg("ar0", RAM0_START)
         cpu.set_reg("ar2", RAM1_START)
         cpu.enable_budget_log()

@@ -583,13 +583,14 @@ class TimingModel:
         return s + dur
 
     def _prune(self) -> None:
+        # in place (the CPU's timed loop holds the external bus's dict); most entries go, so the
+        # few kept are copied rather than the many deleted one by one
         keep = self._ee - _PRUNE_KEEP
-        for busy in self._dma:
-            for k in [k for k in busy if k < keep]:
-                del busy[k]
-        for busy in self._busy:
-            for k in [k for k in busy if k < keep]:
-                del busy[k]
+        for busy in (*self._dma, *self._busy):
+            if busy:
+                kept = {k: v for k, v in busy.items() if k >= keep}
+                busy.clear()
+                busy.update(kept)
 
     # -- the per-instruction call ------------------------------------------------------------
     def info(self, decoded) -> InstrTiming:

@@ -511,6 +511,19 @@ class TimingModel:
     def _alloc(self, res: int, start: int, dur: int) -> int:
         """First cycle >= start from which `res` has room for `dur` consecutive cycles; taken."""
         busy = self._busy[res]
+        # the common cases first: the external bus free from `start` on (nothing is taken after
+        # _ext_hw; capacity one), one slot with room
+        if res == RES_EXT:
+            if start > self._ext_hw:
+                for k in range(start, start + dur):
+                    busy[k] = 1
+                self._ext_hw = start + dur - 1
+                return start
+        elif dur == 1:
+            k = busy.get(start, 0)
+            if k < self._capacity[res]:
+                busy[start] = k + 1
+                return start
         cap = self._capacity[res]
         c = start
         while True:

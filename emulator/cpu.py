@@ -23,8 +23,10 @@ timed loop `_timed()` only calls the model for instructions that need it.  An in
 fetch and data are ideal memory (not the external bus, not RAM0/RAM1/the peripheral bus: the bare
 runner's flat RAM) and which does not stall costs exactly its base cycles when the model's pipeline
 is canonical (`TimingModel.canonical`), and keeps it canonical; the loop charges those inline and
-keeps the register-conflict windows (`model._ready`) itself.  Everything else (a fetch from the
-external bus or internal RAM, a data access there, a register stall) goes to `model.cost()`.
+keeps the register-conflict windows (`model._ready`) itself.  The firmware's shape, an uncached
+external fetch on a free bus with at most one free internal data slot and no stall, the loop
+places itself too (the steady path, `_timed`'s docstring); everything else (a fetch from internal
+RAM, an external data access, a register stall, a busy bus) goes to the model's placement.
 
 Settings (named; documentation silent or unclear):
   AR_MODIFY_BITS, OVM_ALL_DESTINATIONS, INTERRUPT_ENTRY_CYCLES, INT_PIN_MODE,
@@ -44,9 +46,10 @@ CODE_OBJECTS_KEPT = 4096
 from .decode import Decoded, ShortFloat, Target, decode
 from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
-from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END, Bus,
-                  BusError)
-from .timing import FETCH, READ, WRITE, INTERRUPT_ENTRY_CYCLES, MASKS_WITH
+from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
+                  WORD_MASK, Bus, BusError)
+from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE,
+                     INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
                   REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST)
 
@@ -134,6 +137,18 @@ PAR_MPY_NZ = "zero"
 FORBIDDEN_IN_SLOT = {"br", "brd", "call", "rptb", "bcond", "dbcond", "callcond", "trapcond",
                      "reticond", "retscond", "rpts", "idle", "idle2", "swi"}
 SPECIAL_REGS = {REG_ST, REG_IE, REG_IF, REG_IOF, REG_RS, REG_RE, REG_RC}
+
+
+#: RPTS of a NOP without operand: the repeats are charged at once (CPU._rpts_nops; the instance's
+#: rpts_nop_batch).  Not a hardware fact: the same cycles with less work (off: one _step each;
+#: tests/emulator/test_timing_steady.py runs programs both ways)
+RPTS_NOP_BATCH = True
+#: after a call for attention the hot loops go on by themselves when run() would start them again
+#: at once (CPU._resume; the instance's resume_after_attention).  Not a hardware fact: the same
+#: run without the way out and in (off: the loop ends; tests/emulator/test_timing_steady.py)
+RESUME_AFTER_ATTENTION = True
+#: instruction words -> whether they are a NOP without an operand (CPU._rpts_nops)
+_PLAIN_NOP: dict[int, bool] = {}
 
 
 class Halt(Exception):
@@ -230,6 +245,8 @@ class CPU:
         self._acc_pc = 0                  # the instruction that made them
         self._tpages: list = [None] * NUM_PAGES    # timed mode: page -> (wait, external) cache
         self._rpts_first = False          # RPTS: the repeated instruction not yet fetched
+        self.rpts_nop_batch = RPTS_NOP_BATCH
+        self.resume_after_attention = RESUME_AFTER_ATTENTION
         self._fast_mode = False           # the timed loop charges the current instruction itself
         self._placed: list = []           # its internal slots taken directly (see _place)
         self._placed_at = None
@@ -491,7 +508,9 @@ class CPU:
                 continue
             limit = min(nxt, end)
             try:
-                if self._delay or self._rpts or self._observers or self.lowpower or \
+                if self._rpts and self._rpts_nops(limit):
+                    pass
+                elif self._delay or self._rpts or self._observers or self.lowpower or \
                         self.breakpoints:
                     reason = self._step()
                     if self._idle_at is not None:
@@ -625,6 +644,14 @@ class CPU:
                         else:
                             r[21] &= ~0x100
                             re_ = re1 = -5
+                    if not lim[0]:
+                        # a call for attention: go on here when run() would come straight back
+                        limit = lim[0] = self._resume(limit, cyc)
+                        if r[21] & 0x100:
+                            re_ = r[26] & 0xFFFFFF
+                            re1 = re_ + 1
+                        else:
+                            re_ = re1 = -5
                 pc = npc
         finally:
             self.pc = pc
@@ -632,11 +659,43 @@ class CPU:
             self.instructions += n
             self.pc_of_current_instruction = pc
 
+    def _resume(self, limit: int, cycle: int) -> int:
+        """The hot loops after a call for attention (`_lim[0] = 0`) at `cycle`: the limit to go
+        on with when run()'s loop would start the same loop again at once - no halt, IDLE, delay
+        slot, RPTS, observer, breakpoint or LOPOWER, no interrupt to take, no event due - else 0
+        (the loop ends).  What run() would do on the way when no event is due, the INTn level
+        latch of `_check_interrupts`, is done here; `limit` becomes the next event's cycle if
+        that is sooner (a device scheduled one)."""
+        if not self.resume_after_attention or self.halt_pending or self.idle or self._delay or \
+                self._rpts or self._observers or self.lowpower or self.breakpoints:
+            return 0
+        nxt = self.sched.next_cycle()
+        if nxt < limit:
+            limit = nxt
+        if cycle >= limit:
+            return 0
+        r = self.r
+        if INT_PIN_MODE == "level":
+            r[REG_IF] |= ~self.pins & 0xF
+        if r[REG_IF] & r[REG_IE] & CPU_INT_MASK and r[REG_ST] & ST_GIE:
+            return 0
+        return limit
+
     def _timed(self, limit: int) -> None:
         """The hot loop with a timing model (see the module docstring): instructions with ideal
         fetch and data are charged here while the model's pipeline is canonical; the others go to
         the model.  Delay slots, RPTS, observers and LOPOWER leave for `_step`.  Hot path: the
-        fast branch costs one tuple unpack, two tests and, for group writers, the window update."""
+        fast branch costs one tuple unpack, two tests and, for group writers, the window update.
+
+        The steady path (model.steady_path, emulator.timing.STEADY_PATH): the firmware's shape,
+        an uncached external fetch on a free bus in a pipeline that fetches at `_ee - 2`, with at
+        most one data access, internal and to a free slot, and no register stall, is placed here
+        with `_place`'s own arithmetic for that case: the fetch takes the bus at fs = cyc - 2 for
+        1 + w cycles (w its wait states), D starts at fs + w + 1, R (a read) at fs + w + 2, E (a
+        write) at cyc + w + 1 and lasts the base cycles: cost w + base, w of it "wait".  A
+        one-cycle or flushing instruction leaves the shape again (`steady`); anything else goes
+        to `cost` and the model says whether the shape holds (TimingModel.steady_shape).  The
+        totals of these instructions are added at the end (they are sums)."""
         r = self.r
         hc = self.code
         lim = self._lim
@@ -645,19 +704,29 @@ class CPU:
         compile_ = self._compile
         model = self._timing
         cost = model.cost
+        place = model._place
         ready = model._ready
+        cache = model.cache
+        ext = model._busy[RES_EXT]
+        busy = model._busy
+        capacity = model._capacity
+        block_of_page = BLOCK_OF_PAGE
+        use_steady = model.steady_path and not model.settings.notes
+        untaken_flushes = model.settings.untaken_branch_flushes
         acc = self._acc
         acc.clear()
         prof = self.profile
         pc = self.pc
         cyc = start = self.cycles
         n = 0
-        n_slow = 0                  # instructions timed by the model
+        n_slow = 0                  # instructions timed by the model or the steady path
         c_slow = 0                  # and their cycles
         n_flush = 0                 # flushing instructions charged here (their branch cycles)
+        s_n = s_base = s_branch = s_wait = 0     # the steady path's instructions and causes
         if model._ee != cyc:
             model.sync(cyc)
         fast = self._fast_mode = model.canonical()
+        steady = use_steady and model.steady_shape()
         if r[REG_ST] & ST_RM:
             re_ = r[REG_RE] & ADDRESS_MASK
             re1 = re_ + 1
@@ -678,6 +747,7 @@ class CPU:
                         c = cost(x[0], pc, acc, npc != pc + 1)[0]
                         acc.clear()
                         fast = self._fast_mode = model.canonical()
+                        steady = False          # asked again after the next cost()
                         n_slow += 1
                         c_slow += c
                     else:
@@ -688,16 +758,91 @@ class CPU:
                             n_flush += 1
                 else:
                     # the model times it: a slow fetch, a register stall, a non-canonical pipeline
-                    fetch = x[1]
-                    if fetch is not None:
-                        acc.append(fetch)
-                    if model._ee != cyc:
-                        model.sync(cyc)
                     self._fast_mode = False
                     npc = h()
-                    c = cost(x[0], pc, acc, npc != pc + 1)[0]
-                    acc.clear()
-                    fast = self._fast_mode = model.canonical()
+                    # the steady path (the docstring); the fetch is not in acc (the order of the
+                    # accesses given to cost() does not matter but for the data among themselves)
+                    if steady and x[4] >= 0 and len(acc) < 2 and not cache.enabled:
+                        wt = model._wtab[x[4]]
+                        ds = cyc + wt - 1                       # D starts (fs + w + 1)
+                        es = ds + 2                             # E starts
+                        if u and ready[u] > ds:
+                            es = 0
+                        elif acc:
+                            a = acc[0]
+                            if a[3]:
+                                es = 0
+                            else:
+                                res = block_of_page[a[0] >> PAGE_BITS]
+                                if res >= 0:
+                                    at = ds + 1 if a[1] == READ else es     # R / E
+                                    b = busy[res]
+                                    k = b.get(at, 0)
+                                    if k < capacity[res]:
+                                        b[at] = k + 1
+                                    else:
+                                        es = 0
+                    else:
+                        es = 0
+                    if es:
+                        if acc:
+                            acc.clear()
+                        base = x[2]
+                        for k in range(cyc - 2, ds):
+                            ext[k] = 1                  # the bus is free after _ext_hw
+                        model._ext_hw = ds - 1
+                        if x[3]:
+                            # a flushing instruction: as cost(), a condition found false may
+                            # leave it one unflushed cycle (untaken_branch_flushes)
+                            if npc != pc + 1 or untaken_flushes:
+                                ee = es + base - 1
+                                model._fetch_after = ee - FLUSH_REFILL
+                                if base > FLUSH_REFILL + 1:
+                                    s_base += base - FLUSH_REFILL - 1
+                                    s_branch += FLUSH_REFILL + 1
+                                else:
+                                    s_base += 1
+                                    s_branch += base - 1
+                                fast = True
+                            else:
+                                base = 1
+                                ee = es
+                                s_base += 1
+                                fast = True
+                        else:
+                            ee = es + base - 1
+                            s_base += base
+                            fast = steady = base == 1
+                        model._d_prev = ds
+                        model._r_prev = ds + 1
+                        model._e_prev = es
+                        model._ee = ee
+                        if w:
+                            for m in w:
+                                ready[m] = ee + 1
+                        c = wt + base
+                        s_n += 1
+                        s_wait += wt
+                        if not s_n & (PRUNE_EVERY - 1):
+                            model._prune()
+                    else:
+                        fetch = x[1]
+                        if fetch is not None:
+                            acc.append(fetch)
+                        if model._ee != cyc:
+                            model.sync(cyc)
+                        if use_steady:
+                            # cost() without its lookups and causes dict (TimingModel._place lean)
+                            flush = x[3]
+                            if flush and npc == pc + 1 and not untaken_flushes:
+                                c = place(1, False, u, x[5], acc, "", True)[0]
+                            else:
+                                c = place(x[2], flush, u, x[5], acc, "", True)[0]
+                        else:
+                            c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                        acc.clear()
+                        fast = self._fast_mode = model.canonical()
+                        steady = use_steady and model.steady_shape()
                     n_slow += 1
                     c_slow += c
                 cyc += c
@@ -716,6 +861,14 @@ class CPU:
                         else:
                             r[21] &= ~0x100
                             re_ = re1 = -5
+                    if not lim[0]:
+                        # a call for attention: go on here when run() would come straight back
+                        limit = lim[0] = self._resume(limit, cyc)
+                        if r[21] & 0x100:
+                            re_ = r[26] & 0xFFFFFF
+                            re1 = re_ + 1
+                        else:
+                            re_ = re1 = -5
                 pc = npc
         finally:
             acc.clear()
@@ -727,6 +880,50 @@ class CPU:
             # the model's totals for the instructions charged here: base, and FLUSH_BRANCH of
             # each flushing instruction as "branch" (the model's own split)
             model.note_fast(n - n_slow, cyc - start - c_slow, n_flush)
+            if s_n:
+                model.note_steady(s_n, s_base, s_branch, s_wait)
+
+    def _rpts_nops(self, limit: int) -> bool:
+        """RPTS of a plain NOP (no operand), after its one fetch: each repeat costs one cycle and
+        changes nothing but RC, the cycles and the profile (with a timing model: when the
+        pipeline is in TimingModel.nop_shape, which such a repeat keeps), so the repeats up to
+        the last one, or to `limit` (the next event or the end of the run), are charged at once,
+        as `_step` would one at a time.  False (nothing done) when the case does not hold."""
+        r = self.r
+        pc = self.pc
+        rc = r[REG_RC]
+        # (_rpts_first: with a model, the first repeat's fetch is still to be placed)
+        if not self.rpts_nop_batch or self._rpts_first and self._timing is not None or \
+                self._delay or self._observers or self.lowpower or self.breakpoints or \
+                not 0 < rc < 0x80000000 or pc != r[REG_RE] & ADDRESS_MASK or \
+                not r[REG_ST] & ST_RM or self.halt_pending:
+            return False
+        k = min(rc, limit - self.cycles)
+        if k < 1:
+            return False
+        word = self.bus.peek(pc)
+        plain = _PLAIN_NOP.get(word)
+        if plain is None:
+            d = decode(word, pc)
+            plain = _PLAIN_NOP[word] = d.form is not None and d.form.sem == "nop" and \
+                d.form.cycles == 1 and not isinstance(d.raw.get("src"), Indirect)
+        if not plain:
+            return False
+        model = self._timing
+        if model is not None:
+            if model._ee != self.cycles:
+                model.sync(self.cycles)
+            if not model.nop_shape():
+                return False
+            model.note_nops(k)
+        self.pc_of_current_instruction = pc
+        self.sched.now = self.cycles + k - 1         # as after the last of them
+        if self.profile is not None:
+            self.profile[pc] = self.profile.get(pc, 0) + k
+        self.cycles += k
+        self.instructions += k
+        r[REG_RC] = rc - k
+        return True
 
     def _step(self):
         """One instruction with every check: delay slots, RPTS, breakpoints, observers, timing."""
@@ -743,7 +940,7 @@ class CPU:
         model = self._timing
         d = None
         if model is not None:
-            d, fetch = entry[5]
+            d, fetch = entry[5][:2]
             acc = self._acc
             acc.clear()
             if self._rpts and pc == self.r[REG_RE] & ADDRESS_MASK:
@@ -818,7 +1015,8 @@ class CPU:
     def _rd_t(self, a, pc):
         """Timed mode: a read off the inline path; recorded unless it is ideal memory."""
         self.pc_of_current_instruction = pc
-        ti = self._tinfo(a)
+        ti = self._tpages[a >> PAGE_BITS]
+        ti = self._tinfo(a) if ti is None else ti[0]
         if ti is None:
             v = self.bus.read(a)
             if self._trp is not None:
@@ -833,8 +1031,16 @@ class CPU:
     def _wr_t(self, a, v, pc):
         """Timed mode: a write off the inline path; recorded unless it is ideal memory."""
         self.pc_of_current_instruction = pc
-        ti = self._tinfo(a)
-        self.bus.write(a, v)
+        pg = a >> PAGE_BITS
+        ti = self._tpages[pg]
+        ti = self._tinfo(a) if ti is None else ti[0]
+        page = self.bus.wpages[pg] if self._twp is not None else None
+        if page is not None:
+            # a whole page of plain writable memory, not observed: what Bus.write does there
+            page[a & PAGE_MASK] = v & WORD_MASK
+            self.code.pop(a, None)
+        else:
+            self.bus.write(a, v)
         if ti is None:
             if self._trp is not None:
                 p = a >> PAGE_BITS
@@ -1093,8 +1299,12 @@ class CPU:
             ti = self._tinfo(pc)
             fetch = None if ti is None else (pc, FETCH, ti[0], ti[1])
             dynamic = it.flush and not model.settings.untaken_branch_flushes and d.cond > 0
+            # (... (decoded, fetch, table cycles, flush, the fetch's RDY wait states when the
+            # timed loop's steady path may place it: an external fetch, else -1, groups written))
+            srdy = fetch[2] if fetch is not None and fetch[3] and fetch[2] < len(model._wtab) \
+                else -1
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
-                     (d, fetch))
+                     (d, fetch, it.base, it.flush, srdy, it.writes))
         if region is not None and region.device is None:
             if len(self.code) >= CODE_CACHE_ENTRIES:
                 self.code.clear()            # evicted whole: compiled again where run again

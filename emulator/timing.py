@@ -381,9 +381,29 @@ class InstructionCache:
 # --------------------------------------------------------------------------------------------------
 # The model
 # --------------------------------------------------------------------------------------------------
-_PRUNE_EVERY = 256
+#: the timelines drop entries more than _PRUNE_KEEP cycles behind the pipeline every
+#: PRUNE_EVERY placements (nothing is placed that far back)
+PRUNE_EVERY = 256
 _WTAB = 32                    # wait_states() table size (region RDY wait states 0..31)
 _PRUNE_KEEP = 64
+#: the CPU's timed loop places the firmware's common shape itself (CPU._timed's steady path;
+#: TimingModel.steady_path, off: every instruction the loop cannot charge itself goes to `cost`).
+#: Not a hardware fact: the same placement found with less work (tests/emulator/
+#: test_timing_steady.py runs programs both ways and compares every instruction's cycles).
+STEADY_PATH = True
+
+
+def _page_blocks() -> list:
+    """TimingModel._block of every 1K page (the internal blocks and the peripheral bus are whole
+    pages; checked here)."""
+    from .bus import NUM_PAGES, PAGE_BITS, PAGE_MASK
+    out = []
+    for p in range(NUM_PAGES):
+        lo = p << PAGE_BITS
+        res = TimingModel._block(lo)
+        assert TimingModel._block(lo + PAGE_MASK) == res, hex(lo)
+        out.append(res)
+    return out
 
 
 class TimingModel:
@@ -402,6 +422,9 @@ class TimingModel:
         self.totals = dict.fromkeys(CAUSES, 0)
         self.instructions = 0
         self.last_notes: tuple = ()
+        self.steady_path = STEADY_PATH
+        #: instructions the CPU's steady path placed (a count for tests and profiles)
+        self.steady_instructions = 0
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -417,6 +440,9 @@ class TimingModel:
         self._dma = [dict() for _ in RES_CAPACITY]     # slots the DMA holds (cause "dma")
         self._dma_delay = 0
         self._last_ext_read_end = -(1 << 40)
+        #: the last external-bus cycle any access (CPU or DMA) has taken (place_steady: the bus
+        #: is free from a cycle after it)
+        self._ext_hw = -(1 << 40)
         self._calls = 0
 
     def advance(self, cycles: int) -> None:
@@ -485,6 +511,19 @@ class TimingModel:
     def _alloc(self, res: int, start: int, dur: int) -> int:
         """First cycle >= start from which `res` has room for `dur` consecutive cycles; taken."""
         busy = self._busy[res]
+        # the common cases first: the external bus free from `start` on (nothing is taken after
+        # _ext_hw; capacity one), one slot with room
+        if res == RES_EXT:
+            if start > self._ext_hw:
+                for k in range(start, start + dur):
+                    busy[k] = 1
+                self._ext_hw = start + dur - 1
+                return start
+        elif dur == 1:
+            k = busy.get(start, 0)
+            if k < self._capacity[res]:
+                busy[start] = k + 1
+                return start
         cap = self._capacity[res]
         c = start
         while True:
@@ -497,6 +536,8 @@ class TimingModel:
             else:
                 for k in range(c, c + dur):
                     busy[k] = busy.get(k, 0) + 1
+                if res == RES_EXT and c + dur > self._ext_hw:
+                    self._ext_hw = c + dur - 1
                 return c
 
     @staticmethod
@@ -523,7 +564,7 @@ class TimingModel:
             return -1
         busy[cycle] = k + 1
         self._calls += 1
-        if self._calls >= _PRUNE_EVERY:
+        if self._calls >= PRUNE_EVERY:
             self._calls = 0
             self._prune()
         return res
@@ -555,13 +596,14 @@ class TimingModel:
         return s + dur
 
     def _prune(self) -> None:
+        # in place (the CPU's timed loop holds the external bus's dict); most entries go, so the
+        # few kept are copied rather than the many deleted one by one
         keep = self._ee - _PRUNE_KEEP
-        for busy in self._dma:
-            for k in [k for k in busy if k < keep]:
-                del busy[k]
-        for busy in self._busy:
-            for k in [k for k in busy if k < keep]:
-                del busy[k]
+        for busy in (*self._dma, *self._busy):
+            if busy:
+                kept = {k: v for k, v in busy.items() if k >= keep}
+                busy.clear()
+                busy.update(kept)
 
     # -- the per-instruction call ------------------------------------------------------------
     def info(self, decoded) -> InstrTiming:
@@ -581,6 +623,48 @@ class TimingModel:
         base = it.base if flush or not it.flush else 1
         return self._place(base, flush, it.uses, it.writes, accesses, it.use_names)
 
+    def steady_shape(self) -> bool:
+        """True when the CPU's steady path may place the next instruction (emulator/cpu.py
+        CPU._timed): fetching may start at `_ee - 2`, D and R of the previous instruction leave
+        room for a fetch of any wait states there (`_r_prev <= _ee - 1`, `_e_prev <= _ee`), and
+        the external bus is free from `_ee - 2` on (nothing taken after `_ext_hw`)."""
+        fs = self._ee - 2
+        dp = self._d_prev
+        fa = self._fetch_after
+        return (dp if dp > fa else fa) == fs and self._r_prev <= fs + 1 and \
+            self._e_prev <= fs + 2 and self._ext_hw < fs
+
+    def nop_shape(self) -> bool:
+        """True when an instruction with no fetch, no data access, no register group and one
+        base cycle (an RPTS-repeated NOP) costs one cycle and leaves the pipeline as
+        `sync(_ee + 1)` does, so in this shape again: fetching may start at `_ee - 2` and the
+        previous D and R ended by `_ee - 1` and `_ee` (`_place`: D at _ee - 1, R at _ee, E at
+        _ee + 1)."""
+        dp = self._d_prev
+        fa = self._fetch_after
+        return (dp if dp > fa else fa) == self._ee - 2 and self._r_prev <= self._ee - 1 and \
+            self._e_prev <= self._ee
+
+    def note_nops(self, k: int) -> None:
+        """`k` instructions placed in `nop_shape` (CPU._rpts_nops): one base cycle each."""
+        self.sync(self._ee + k)
+        self.totals["base"] += k
+        self.instructions += k
+        self._calls += k
+        if self._calls >= PRUNE_EVERY:
+            self._calls = 0
+            self._prune()
+
+    def note_steady(self, instructions: int, base: int, branch: int, wait: int) -> None:
+        """Totals of the instructions the CPU's steady path placed (their causes are base,
+        branch and wait only)."""
+        t = self.totals
+        t["base"] += base
+        t["branch"] += branch
+        t["wait"] += wait
+        self.instructions += instructions
+        self.steady_instructions += instructions
+
     def interrupt(self, accesses=()):
         """Interrupt entry (vector read and PC push in `accesses`): a CALL-like flush."""
         n = self.settings.interrupt_entry_cycles
@@ -598,7 +682,9 @@ class TimingModel:
             cyc += extra
         return cyc, causes
 
-    def _place(self, base, flush, uses, writes, accesses, use_names):
+    def _place(self, base, flush, uses, writes, accesses, use_names, lean=False):
+        """Place one instruction (or interrupt entry); (cycles, causes).  `lean` (the CPU's timed
+        loop, notes off): the causes go to `totals` only and None is returned for them."""
         notes = [] if self.settings.notes else None
         wtab = self._wtab
         self._dma_delay = 0
@@ -673,6 +759,8 @@ class TimingModel:
                     k = s + EXT_WRITE_CYCLES + w
                     busy = self._busy[RES_EXT]
                     busy[k] = busy.get(k, 0) + 1
+                    if k > self._ext_hw:
+                        self._ext_hw = k
                     dur = EXT_WRITE_AFTER_READ_CYCLES + w
                 else:
                     dur = EXT_WRITE_CYCLES + w
@@ -693,7 +781,7 @@ class TimingModel:
             for m in MASKS_WITH[writes]:
                 ready[m] = ee + 1
         self._calls += 1
-        if self._calls >= _PRUNE_EVERY:
+        if self._calls >= PRUNE_EVERY:
             self._calls = 0
             self._prune()
         self.instructions += 1
@@ -720,6 +808,17 @@ class TimingModel:
         rest -= dm
         wt = waits if waits < rest else rest
         mem = rest - wt
+        if lean and notes is None:
+            # the same sums as the causes dict below gives totals
+            t = self.totals
+            t["base"] += b
+            t["branch"] += br
+            t["register"] += rg
+            if dm:
+                t["dma"] = t.get("dma", 0) + dm
+            t["wait"] += wt
+            t["memory"] += mem
+            return cycles, None
         causes = {"base": b}
         if br:
             causes["branch"] = br
@@ -742,3 +841,7 @@ class TimingModel:
             t[k] = t.get(k, 0) + v
         self.last_notes = tuple(notes) if notes is not None else ()
         return cycles, causes
+
+
+#: the resource of an internal address by its page (the CPU's steady path: one list index)
+BLOCK_OF_PAGE = _page_blocks()

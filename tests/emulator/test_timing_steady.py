@@ -1,0 +1,188 @@
+"""The Python core's shortcuts against its one-instruction-at-a-time reference: the timed loop's
+steady path (emulator/cpu.py CPU._timed; TimingModel.steady_path) against the timing model's full
+placement (TimingModel.cost), the RPTS NOP batch (CPU._rpts_nops; CPU.rpts_nop_batch) against
+one `_step` per repeat, and the hot loops going on after a call for attention (CPU._resume;
+CPU.resume_after_attention) against ending and starting again.  The same programs run with the shortcuts on and off must give every
+instruction the same start cycle (so the same cycles; the batched NOP repeats call no handler and
+are left out of that comparison), the same registers, memory, profile and model totals.  The
+expected values are the reference's, which tests/emulator/test_timing*.py and test_cpu*.py check
+against TI's rules; the shortcuts must also actually be taken."""
+import pytest
+
+from emulator import bench
+from emulator.bus import RAM0_START, RAM1_START
+
+
+def _record_starts(cpu, log):
+    """Wrap every compiled handler so that it logs (pc, the cycle its instruction starts): every
+    run path sets sched.now to that cycle before it calls the handler."""
+    orig = cpu._compile
+    sched = cpu.sched
+
+    def compile_(pc):
+        entry = orig(pc)
+        h = entry[0]
+
+        def logged():
+            log.append((pc, sched.now))
+            return h()
+        wrapped = (logged,) + tuple(entry[1:])
+        if cpu.code.get(pc) is entry:
+            cpu.code[pc] = wrapped
+        return wrapped
+    cpu._compile = compile_
+
+
+def _not_nop_repeats(cpu, log):
+    """The log without the instructions at NOP words (RPTS's batched repeats call no handler)."""
+    return [e for e in log if not _is_plain_nop(cpu.bus.peek(e[0]))]
+
+
+def _is_plain_nop(word):
+    from emulator.asm.operands import Indirect
+    from emulator.decode import decode
+    d = decode(word, 0)
+    return d.form is not None and d.form.sem == "nop" and not isinstance(d.raw.get("src"), Indirect)
+
+
+def _shortcuts(cpu, on: bool) -> None:
+    if cpu.timing is not None:
+        cpu.timing.steady_path = on
+    cpu.rpts_nop_batch = on
+    cpu.resume_after_attention = on
+
+
+def _board(steady: bool, seconds: float, timing: bool = True):
+    from emulator.image import load_image
+    from firmware.build import build
+    from peripherals.board import Board
+    from peripherals.boardspec import DEFAULT_BOARD, load_board
+    from traces import DEFAULT_TRACE
+    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python", timing=timing)
+    board.load(load_image(str(build())))
+    _shortcuts(board.cpu, steady)
+    log = []
+    _record_starts(board.cpu, log)
+    board.cpu.enable_budget_log()
+    steps = []
+    for k in range(1, int(seconds * 100) + 1):             # 10 ms steps, as the budget meter's
+        board.run(k * 0.01, collect=False)
+        steps.append((list(board.cpu.r), board.cpu.pc, board.cpu.cycles,
+                      board.cpu.instructions))
+    return board, log, steps
+
+
+@pytest.mark.parametrize("timing,seconds", [(True, 1.5), (False, 1.0)])
+def test_firmware_on_the_board_same_cycles_with_and_without_the_shortcuts(timing, seconds):
+    on, log_on, steps_on = _board(True, seconds, timing)
+    off, log_off, steps_off = _board(False, seconds, timing)
+    if timing:
+        m_on, m_off = on.cpu.timing, off.cpu.timing
+        assert m_off.steady_instructions == 0
+        # the path carried most of the firmware (fetches from the EPROM, internal data)
+        assert m_on.steady_instructions > 0.6 * on.cpu.instructions
+        assert m_on.totals == m_off.totals
+        assert m_on.instructions == m_off.instructions
+    assert len(log_on) < len(log_off)                      # the NOP repeats were batched
+    log_on, log_off = _not_nop_repeats(on.cpu, log_on), _not_nop_repeats(off.cpu, log_off)
+    assert len(log_on) == len(log_off) > 100_000
+    first = next((i for i, (a, b) in enumerate(zip(log_on, log_off)) if a != b), None)
+    assert first is None, f"instruction {first}: {log_on[first]} != {log_off[first]}"
+    assert steps_on == steps_off
+    assert on.cpu.take_log() == off.cpu.take_log()
+    assert on.cpu.take_profile() == off.cpu.take_profile()
+    ram = range(RAM0_START, RAM0_START + 0x800)
+    assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
+    rp, ro = on.result(seconds), off.result(seconds)
+    assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0
+
+
+def _kernel(kind, waits, steady, n=300):
+    cpu = bench._machine(bench.INT_LOOP if kind == "int" else bench.FLOAT_LOOP, True, waits,
+                         "python")
+    _shortcuts(cpu, steady)
+    if kind == "int":
+        cpu.set_reg("ar1", n)
+        cpu.set_reg("ar0", RAM0_START)
+        cpu.set_reg("ar2", RAM1_START)
+    else:
+        cpu.set_reg("rc", n)
+        cpu.set_reg("ar4", RAM0_START)
+        cpu.set_reg("ar5", RAM1_START)
+        for k in range(4):
+            cpu.bus.poke(RAM0_START + k, 0x00400000)
+            cpu.bus.poke(RAM1_START + k, 0xFF000000)
+    log = []
+    _record_starts(cpu, log)
+    reason = cpu.run(2_000_000)
+    return cpu, log, reason
+
+
+@pytest.mark.parametrize("kind", ["int", "float"])
+@pytest.mark.parametrize("waits", [0, 1, 2, 5])
+def test_bench_kernels_same_cycles_with_and_without_the_steady_path(kind, waits):
+    on, log_on, r_on = _kernel(kind, waits, True)
+    off, log_off, r_off = _kernel(kind, waits, False)
+    assert r_on == r_off
+    assert log_on == log_off and len(log_on) > 1000
+    assert (list(on.r), on.pc, on.cycles, on.instructions) == \
+        (list(off.r), off.pc, off.cycles, off.instructions)
+    assert on.timing.totals == off.timing.totals
+    assert off.timing.steady_instructions == 0
+    if waits:                        # the kernels run from external memory: the path is taken
+        assert on.timing.steady_instructions > 0
+
+
+RPTS_PROGRAM = """
+        .text
+start:  ldi 0, r0
+        ldi 3, r1
+loop:   rpts 40
+        nop
+        addi 1, r0
+        rpts 0
+        nop
+        rpts 2
+        nop *ar0++
+        rpts 5
+        nop r3
+        sti r0, *ar2
+        rpts 7
+        nop
+        subi 1, r1
+        bnz loop
+        idle
+"""
+
+
+@pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
+@pytest.mark.parametrize("chunk", [None, 7])
+def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
+    """RPTS n NOP (also n = 0, NOP with an operand, a run stopped every few cycles: a batch ends
+    at the run's limit) with and without the batch."""
+    out = []
+    for batch in (True, False):
+        cpu = bench._machine(RPTS_PROGRAM, timing, waits, "python")
+        _shortcuts(cpu, batch)
+        cpu.set_reg("ar0", RAM0_START)
+        cpu.set_reg("ar2", RAM1_START)
+        cpu.enable_budget_log()
+        log = []
+        _record_starts(cpu, log)
+        if chunk is None:
+            reason = cpu.run(100_000)
+        else:
+            for _ in range(100_000):
+                reason = cpu.run(chunk)
+                if reason is not None:
+                    break
+        out.append((reason, list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions,
+                    cpu.take_profile(), _not_nop_repeats(cpu, log),
+                    cpu.timing.totals if timing else None, cpu.bus.peek(RAM1_START)))
+    assert out[0] == out[1]
+    reason, r, pc, cycles, instructions, profile = out[0][:6]
+    assert reason == "idle"
+    assert r[0] & 0xFFFFFFFF == 3 and cpu.bus.peek(RAM1_START) == 3
+    # hand count: 2 + 3 passes of 68 (RPTS n runs its instruction n + 1 times: 41 + 1 + 3 +
+    # 6 + 8 repeats, 5 RPTS, ADDI, STI, SUBI, BNZ) + IDLE
+    assert instructions == 2 + 3 * 68 + 1

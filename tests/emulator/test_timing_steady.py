@@ -53,7 +53,7 @@ def _shortcuts(cpu, on: bool) -> None:
 
 
 def _board(steady: bool, seconds: float, timing: bool = True):
-    from emulator.image import load_image
+    from emulator.imagefile import load_image
     from firmware.build import build
     from peripherals.board import Board
     from peripherals.boardspec import DEFAULT_BOARD, load_board

@@ -51,16 +51,13 @@ from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, R
 from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE,
                      INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
-                  REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST)
+                  REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST, ST_C, ST_CC, ST_CE,  # noqa: F401
+                  ST_CF, ST_GIE, ST_LUF, ST_LV, ST_MASK, ST_N, ST_OVM, ST_RM, ST_UF, ST_V, ST_Z)
 
 M32 = 0xFFFFFFFF
 EXP40 = 0xFF00000000
 
-# -- ST bits (SPRU031 13-29 figure 13-6) ---------------------------------------------------------
-ST_C, ST_V, ST_Z, ST_N, ST_UF, ST_LV, ST_LUF = 0x1, 0x2, 0x4, 0x8, 0x10, 0x20, 0x40
-ST_OVM, ST_RM, ST_CF, ST_CE, ST_CC, ST_GIE = 0x80, 0x100, 0x400, 0x800, 0x1000, 0x2000
-#: bits of ST that exist on the C31 (9 and 14-31 reserved, read as 0; 14-15 are C32-only)
-ST_MASK = 0x3DFF
+# -- ST bits: emulator.isa (the register file's definition) ---------------------------------------
 FLAG_BITS = {"C": ST_C, "V": ST_V, "Z": ST_Z, "N": ST_N, "U": ST_UF}
 
 # -- interrupts (SPRU031 3.1.8/3.1.9, C31: IE/IF bit numbers) -----------------------------------

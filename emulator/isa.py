@@ -30,6 +30,12 @@ AR_REGS = range(8, 16)
 REG_DP, REG_IR0, REG_IR1, REG_BK, REG_SP, REG_ST = 16, 17, 18, 19, 20, 21
 REG_IE, REG_IF, REG_IOF, REG_RS, REG_RE, REG_RC = 22, 23, 24, 25, 26, 27
 
+# -- ST bits (SPRU031 13-29 figure 13-6) ---------------------------------------------------------
+ST_C, ST_V, ST_Z, ST_N, ST_UF, ST_LV, ST_LUF = 0x1, 0x2, 0x4, 0x8, 0x10, 0x20, 0x40
+ST_OVM, ST_RM, ST_CF, ST_CE, ST_CC, ST_GIE = 0x80, 0x100, 0x400, 0x800, 0x1000, 0x2000
+#: bits of ST that exist on the C31 (9 and 14-31 reserved, read as 0; 14-15 are C32-only)
+ST_MASK = 0x3DFF
+
 # --------------------------------------------------------------------------------------------------
 # Condition codes (SPRU031 table 13-x "Condition codes and flags"); name aliases after the first
 # --------------------------------------------------------------------------------------------------

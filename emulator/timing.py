@@ -43,7 +43,8 @@ from dataclasses import dataclass
 
 from .asm.operands import Direct, Indirect, Reg
 from .bus import PERIPH_END, PERIPH_START, RAM0_END, RAM0_START, RAM1_END, RAM1_START
-from .isa import AR_REGS, REG_BK, REG_DP, REG_IR0, REG_IR1, REG_NUM, REG_SP
+from .isa import AR_REGS, REG_BK, REG_DP, REG_IR0, REG_IR1, REG_NUM, REG_SP, ST_CE, ST_CF
+from .onchip import SWW_MASK, SWW_SHIFT, WTCNT_MASK, WTCNT_SHIFT
 
 # --------------------------------------------------------------------------------------------------
 # Access kinds and register groups
@@ -481,7 +482,6 @@ class TimingModel:
 
     def st_written(self, st: int) -> None:
         """The CPU wrote ST: CE and CF select the cache mode (CC is handled by cache_clear)."""
-        from .cpu import ST_CE, ST_CF
         self.set_cache_mode(bool(st & ST_CE), bool(st & ST_CF))
 
     def cache_clear(self) -> None:
@@ -495,7 +495,6 @@ class TimingModel:
         self._wtab = [combine_wait(self.sww, self.wtcnt, rdy, low) for rdy in range(_WTAB)]
 
     def bus_control_written(self, value: int) -> None:
-        from .onchip import SWW_MASK, SWW_SHIFT, WTCNT_MASK, WTCNT_SHIFT
         self.set_bus_control((value >> SWW_SHIFT) & SWW_MASK, (value >> WTCNT_SHIFT) & WTCNT_MASK)
 
     def wait_states(self, rdy: int) -> int:

@@ -28,6 +28,79 @@ def upward_imports(root: Path = ROOT) -> list[str]:
     return found
 
 
+def import_cycles(packages, root: Path = ROOT) -> list[list[str]]:
+    """The module groups of `packages` that import one another in a circle (imports inside
+    functions count too): the strongly connected components of the import graph."""
+    mods = {}
+    for package in packages:
+        for path in (root / package).rglob("*.py"):
+            name = ".".join(path.relative_to(root).with_suffix("").parts)
+            mods[name.removesuffix(".__init__")] = path
+    graph = {m: set() for m in mods}
+    for m, path in mods.items():
+        pkg = m if path.name == "__init__.py" else m.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = pkg.split(".")[:len(pkg.split(".")) - node.level + 1] if node.level else []
+                mod = ".".join(base + ([node.module] if node.module else []))
+                targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
+            else:
+                continue
+            graph[m] |= {t for t in targets if t in mods and t != m}
+    # Tarjan's algorithm, iteratively
+    index, low, on, stack, out = {}, {}, set(), [], []
+    for start in sorted(graph):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on.add(start)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    out.append(sorted(comp))
+    return sorted(out)
+
+
+def test_the_chip_and_the_firmware_have_no_import_circle():
+    # (the board's and the traces' packages still have some: each package's __init__ or its
+    # device registry imports the modules that import it back)
+    assert import_cycles(["emulator", "firmware"]) == []
+    assert [c for c in import_cycles(["frontend"]) if "frontend.plot" in c] == []
+
+
+def test_the_circle_check_sees_a_circle(tmp_path):
+    (tmp_path / "emulator").mkdir()
+    (tmp_path / "emulator" / "a.py").write_text("from .b import x\n")
+    (tmp_path / "emulator" / "b.py").write_text("def f():\n    from emulator import a\n")
+    (tmp_path / "emulator" / "c.py").write_text("from . import a\n")
+    assert import_cycles(["emulator"], tmp_path) == [["emulator.a", "emulator.b"]]
+
+
 def test_no_module_imports_a_layer_above_its_own():
     assert upward_imports() == []
 

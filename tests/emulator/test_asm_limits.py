@@ -3,7 +3,7 @@ linear `.if` handling with a nesting limit, `.include` and expression nesting li
 limit, and control characters escaped in messages."""
 from __future__ import annotations
 
-import time
+import sys
 import tracemalloc
 
 import pytest
@@ -87,27 +87,48 @@ def test_if_nesting_unterminated_past_the_limit():
            f"u.asm)" in r.errors
 
 
+def _line_events(fn) -> int:
+    """Python lines executed by fn() (a count, not a time: the machine's load cannot change it)."""
+    count = 0
+
+    def tracer(frame, event, arg):
+        nonlocal count
+        if event == "line":
+            count += 1
+        return tracer
+    sys.settrace(tracer)
+    try:
+        fn()
+    finally:
+        sys.settrace(None)
+    return count
+
+
 def test_deep_if_nesting_is_linear_time():
     # before: 20k nested .if took 20 s and 40k 57 s (every line rescanned the .if stack: five
-    # times the lines, 25 times the time).  Compared with itself at a fifth of the size, so the
-    # machine's speed and load do not decide (an absolute bound failed on a loaded machine)
-    times = []
-    for n in (20_000, 100_000):
-        start = time.perf_counter()
-        r = assemble(_nested_if(n), "deep.asm")
-        times.append(time.perf_counter() - start)
-        assert len(r.errors) == 1 and "MAX_IF_DEPTH" in r.errors[0]
-    assert times[1] < 12 * max(times[0], 0.05), times
+    # times the lines, 25 times the work).  The work counted as Python lines executed, at two
+    # sizes a factor 5 apart: linear gives about 5, the old rescanning about 25
+    work = []
+    for n in (1_000, 5_000):
+        def run(n=n):
+            r = assemble(_nested_if(n), "deep.asm")
+            assert len(r.errors) == 1 and "MAX_IF_DEPTH" in r.errors[0]
+        work.append(_line_events(run))
+    assert work[1] < 6 * work[0], work
 
 
 def test_many_if_blocks_at_the_limit_are_fast():
     # inside the limit every line costs the same whatever the depth
-    src = ("\t.if 1\n" * asm_mod.MAX_IF_DEPTH + "\tnop\n" * 20_000
-           + "\t.endif\n" * asm_mod.MAX_IF_DEPTH)
-    start = time.perf_counter()
-    r = assemble(src, "wide.asm")
-    assert r.errors == [] and len(r.image.sections[0].words) == 20_000
-    assert time.perf_counter() - start < 10
+    # (counted as Python lines executed: the lines inside MAX_IF_DEPTH .ifs cost what they cost
+    # inside one, within the .if lines' own share)
+    def work(depth):
+        src = "\t.if 1\n" * depth + "\tnop\n" * 2_000 + "\t.endif\n" * depth
+
+        def run():
+            r = assemble(src, "wide.asm")
+            assert r.errors == [] and len(r.image.sections[0].words) == 2_000
+        return _line_events(run)
+    assert work(asm_mod.MAX_IF_DEPTH) < 1.5 * work(1)
 
 
 def test_include_nesting_limit(tmp_path):

@@ -148,7 +148,7 @@ def test_run_estimator_option_errors(capsys):
 
 # -- navbench ---------------------------------------------------------------------------------
 def test_navbench_roll_pitch_from_the_up_direction_by_hand():
-    from firmware import navbench
+    from frontend import navbench
     # body x forward, y right, z down: level up = (0, 0, -1); pitched up 30 deg: the specific
     # force (sin p, -sin r cos p, -cos r cos p) = (0.5, 0, -0.866); rolled 40 deg right
     s, c = np.sin(np.radians(40.0)), np.cos(np.radians(40.0))
@@ -160,7 +160,7 @@ def test_navbench_roll_pitch_from_the_up_direction_by_hand():
 
 
 def test_navbench_libraries_read_a_30_deg_tilt():
-    from firmware import navbench
+    from frontend import navbench
     libs, _ = navbench.available_libraries()
     if not libs:
         pytest.skip("none of the nav extra's libraries is installed")
@@ -174,7 +174,7 @@ def test_navbench_libraries_read_a_30_deg_tilt():
 
 
 def test_navbench_names_missing_libraries_and_bad_traces(monkeypatch, capsys):
-    from firmware import navbench
+    from frontend import navbench
     monkeypatch.setattr(navbench, "available_libraries", lambda: ({}, ["vqf", "ahrs"]))
     assert navbench.main(["no-such-trace"]) == 2
     assert "no-such-trace" in capsys.readouterr().err

@@ -160,12 +160,20 @@ def test_sampler_is_fast_for_increasing_scalar_calls():
     start = time.perf_counter()
     vals = [s(x) for x in ts]
     elapsed = time.perf_counter() - start
+
+    def plain(x, x0=0.25, x1=0.5, t0=0.0, t1=1.0):     # the interpolation's own arithmetic
+        return x0 + (x1 - x0) * (x - t0) / (t1 - t0)
+    start = time.perf_counter()
+    [plain(x) for x in ts]
+    reference = time.perf_counter() - start
     # independent check of a few values: linear interpolation between the two samples
     for x, v in zip(ts[::9999], vals[::9999]):
         i = int(x // 1e-3)
         w = (x - t[i]) / 1e-3
         assert v == pytest.approx(np.sin(t[i]) * (1 - w) + np.sin(t[i + 1]) * w, abs=1e-12)
-    assert elapsed < 1.0, f"{elapsed / len(ts) * 1e6:.2f} us per call"
+    # against the same calls of plain arithmetic, so the machine's load does not decide: a
+    # search over the whole column per call (numpy interp on 200k samples) is about 1000 times it
+    assert elapsed < 30 * reference, f"{elapsed / reference:.1f} times plain arithmetic"
 
 
 def test_channel_errors():

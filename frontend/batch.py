@@ -64,6 +64,9 @@ import time
 import tomllib
 from pathlib import Path
 
+from . import pool
+from .pool import TRIES
+
 DEFAULT_OUT = "batch-out"
 #: the columns of runs.csv, in order
 RUN_COLUMNS = ("key", "index", "trace", "seed", "board", "program", "defines", "compass",
@@ -81,8 +84,6 @@ LOCK_FILE = ".batch.lock"
 KEPT_TRACE = "trace.csv.gz"
 #: failed runs listed on the terminal and in summary.txt
 SHOW_FAILED = 10
-#: tries of a run whose worker died (the first and one more)
-TRIES = 2
 #: a hash of this many hex digits keys a run (64 bits: no collision in any batch we can run)
 KEY_DIGITS = 16
 
@@ -408,39 +409,6 @@ def _golden_verdict(task, run) -> str | None:
 # ---------------------------------------------------------------------------------------------
 # running many
 # ---------------------------------------------------------------------------------------------
-def _pool_rounds(tasks, jobs, on_row, fn=None, failed_row=None):
-    """Run fn (default run_task) on each task (dicts with "key" and "index") on a process pool;
-    a task whose worker died is tried again (TRIES in all) in a fresh pool, then reported with
-    failed_row(task, reason) (default: a runs.csv row)."""
-    fn = fn or run_task
-    failed_row = failed_row or _failed_row
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-    tries = {t["key"]: 0 for t in tasks}
-    todo = list(tasks)
-    while todo:
-        lost = []
-        with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(todo)))) as pool:
-            futures = {pool.submit(fn, t): t for t in todo}
-            for f in as_completed(futures):
-                t = futures[f]
-                try:
-                    row = f.result()
-                except BrokenProcessPool:
-                    tries[t["key"]] += 1
-                    lost.append(t)
-                    continue
-                except Exception as e:         # a bug in a run: that run fails, the rest go on
-                    row = failed_row(t, f"error: {type(e).__name__}: {e}")
-                on_row(row)
-        todo = []
-        for t in sorted(lost, key=lambda t: t["index"]):
-            if tries[t["key"]] >= TRIES:
-                on_row(failed_row(t, f"worker died ({TRIES} tries)"))
-            else:
-                todo.append(t)
-
-
 def _dask_run(tasks, address, on_row):
     try:
         from distributed import Client, as_completed
@@ -716,7 +684,7 @@ def _run_locked(tasks, out, jobs, scheduler, keep_outputs, plot, progress_stream
         if scheduler:
             _dask_run(todo, scheduler, on_row)
         elif todo:
-            _pool_rounds(todo, jobs or os.cpu_count() or 1, on_row)
+            pool.rounds(todo, jobs or os.cpu_count() or 1, on_row, run_task, _failed_row)
     finally:
         progress.close()
         journal.close(order)
@@ -735,15 +703,11 @@ def _write(path: Path, text: str) -> None:
 
 
 def parse_jobs(text: str | None, tasks: int) -> int:
-    """--jobs: worker processes (default: every core), never more than the tasks."""
-    from .board_run import BoardRunError, _count
-    if text is None:
-        return max(1, min(tasks, os.cpu_count() or 1))
+    """--jobs (frontend.pool.parse_jobs) as a BatchError."""
     try:
-        v = _count(text, "--jobs", 1)
-    except BoardRunError as e:
+        return pool.parse_jobs(text, tasks)
+    except pool.JobsError as e:
         raise BatchError(str(e)) from None
-    return min(v, max(1, tasks))
 
 
 def main(argv: list[str]) -> int:

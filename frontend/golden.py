@@ -419,18 +419,16 @@ def main(argv: list[str]) -> int:
                   "seconds": seconds, "image": image, "core": core}
                  for k, (name, _) in enumerate(wanted)]
         results = {}
-        from .batch import BatchError, parse_jobs
+        from . import pool
         try:
-            jobs = parse_jobs(args.jobs, len(tasks))
-        except BatchError as e:
+            jobs = pool.parse_jobs(args.jobs, len(tasks))
+        except pool.JobsError as e:
             raise GoldenError(str(e)) from None
         from emulator.core import announce
         announce()
-        if jobs > 1:                     # the batch machinery: every trace in parallel
-            from .batch import _pool_rounds
-            _pool_rounds(tasks, jobs, lambda r: results.__setitem__(r["name"], r),
-                         fn=check_one, failed_row=lambda t, why: {"name": t["name"],
-                                                                  "error": why})
+        if jobs > 1:                     # the process pool: every trace in parallel
+            pool.rounds(tasks, jobs, lambda r: results.__setitem__(r["name"], r), check_one,
+                        lambda t, why: {"name": t["name"], "error": why})
         else:
             for t in tasks:
                 results[t["name"]] = check_one(t)

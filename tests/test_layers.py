@@ -86,11 +86,10 @@ def import_cycles(packages, root: Path = ROOT) -> list[list[str]]:
     return sorted(out)
 
 
-def test_the_chip_and_the_firmware_have_no_import_circle():
+def test_the_chip_the_firmware_and_the_front_end_have_no_import_circle():
     # (the board's and the traces' packages still have some: each package's __init__ or its
     # device registry imports the modules that import it back)
-    assert import_cycles(["emulator", "firmware"]) == []
-    assert [c for c in import_cycles(["frontend"]) if "frontend.plot" in c] == []
+    assert import_cycles(["emulator", "firmware", "frontend"]) == []
 
 
 def test_the_circle_check_sees_a_circle(tmp_path):

@@ -13,42 +13,46 @@
 
 #define FP_RND_FLAGS_MASK (FLAG_N | FLAG_V | FLAG_UF)
 
+/* inlined everywhere: in the run loop's one large function GCC otherwise leaves the common
+ * arithmetic (MPYF, ADDF, the conversions) as calls */
+#define FPU_INLINE static inline __attribute__((always_inline))
+
 typedef struct { uint64_t v; uint32_t f; } fres;
 
 /* settings copied from emulator.fpu at machine creation (fpu.UNDERFLOW_FLAGS == "exact") */
 typedef struct { int underflow_exact; } fpu_settings;
 
-static inline int64_t asr64(int64_t x, int k) { return k >= 63 ? (x < 0 ? -1 : 0) : x >> k; }
+FPU_INLINE int64_t asr64(int64_t x, int k) { return k >= 63 ? (x < 0 ? -1 : 0) : x >> k; }
 
-static inline int bitlen64(uint64_t x) { return x ? 64 - __builtin_clzll(x) : 0; }
+FPU_INLINE int bitlen64(uint64_t x) { return x ? 64 - __builtin_clzll(x) : 0; }
 
-static inline uint32_t fpu_underflow_flags(const fpu_settings *s, int64_t M) {
+FPU_INLINE uint32_t fpu_underflow_flags(const fpu_settings *s, int64_t M) {
     if (s->underflow_exact) return FLAG_UF | (M < 0 ? FLAG_N : 0);
     return FLAG_UF | FLAG_Z;
 }
 
-static inline uint64_t single_to_ext(uint32_t u32) {
+FPU_INLINE uint64_t single_to_ext(uint32_t u32) {
     if (((u32 >> 24) & 0xFF) == 0x80) return FP_ZERO40;
     return ((uint64_t)(u32 & 0xFF000000u) << 8) | ((uint64_t)(u32 & 0xFFFFFFu) << 8);
 }
 
-static inline uint32_t ext_to_single(uint64_t x40) { return (uint32_t)((x40 >> 8) & 0xFFFFFFFFu); }
+FPU_INLINE uint32_t ext_to_single(uint64_t x40) { return (uint32_t)((x40 >> 8) & 0xFFFFFFFFu); }
 
-static inline uint64_t short_to_ext(uint32_t u16) {
+FPU_INLINE uint64_t short_to_ext(uint32_t u16) {
     uint32_t e4 = (u16 >> 12) & 0xF;
     if (e4 == 0x8) return FP_ZERO40;
     int e = (e4 & 0x8) ? (int)e4 - 16 : (int)e4;
     return ((uint64_t)(e & 0xFF) << 32) | ((uint64_t)(u16 & 0xFFF) << 20);
 }
 
-static inline int64_t man_signed(uint64_t x40) {
+FPU_INLINE int64_t man_signed(uint64_t x40) {
     uint32_t m = (uint32_t)x40;
     return (int64_t)(m ^ 0x80000000u) - ((int64_t)(m & 0x80000000u) << 1);
 }
 
-static inline int exp_signed(uint64_t x40) { return (int)(((x40 >> 32) & 0xFF) ^ 0x80) - 0x80; }
+FPU_INLINE int exp_signed(uint64_t x40) { return (int)(((x40 >> 32) & 0xFF) ^ 0x80) - 0x80; }
 
-static inline fres fp_pack(const fpu_settings *s, int64_t M, int e) {
+FPU_INLINE fres fp_pack(const fpu_settings *s, int64_t M, int e) {
     fres r;
     if (M == 0) { r.v = FP_ZERO40; r.f = FLAG_Z; return r; }
     int L = bitlen64((uint64_t)(M >= 0 ? M : ~M));
@@ -65,12 +69,12 @@ static inline fres fp_pack(const fpu_settings *s, int64_t M, int e) {
     return r;
 }
 
-static inline uint32_t ldf_flags(uint64_t x40) {
+FPU_INLINE uint32_t ldf_flags(uint64_t x40) {
     if (((x40 >> 32) & 0xFF) == 0x80) return FLAG_Z;
     return (x40 & 0x80000000u) ? FLAG_N : 0;
 }
 
-static inline fres fp_addf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
+FPU_INLINE fres fp_addf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
     int ea = (int)(((a40 >> 32) & 0xFF) ^ 0x80), eb = (int)(((b40 >> 32) & 0xFF) ^ 0x80);
     fres r;
     if (ea == 0) {
@@ -83,7 +87,7 @@ static inline fres fp_addf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
     return fp_pack(s, asr64(Ma, eb - ea) + Mb, eb - 128);
 }
 
-static inline fres fp_subf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
+FPU_INLINE fres fp_subf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
     int ea = (int)(((a40 >> 32) & 0xFF) ^ 0x80), eb = (int)(((b40 >> 32) & 0xFF) ^ 0x80);
     fres r;
     if (eb == 0) {
@@ -97,11 +101,11 @@ static inline fres fp_subf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
     return fp_pack(s, asr64(Ma, eb - ea) - Mb, eb - 128);
 }
 
-static inline uint32_t fp_cmpf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
+FPU_INLINE uint32_t fp_cmpf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
     return fp_subf(s, a40, b40).f;
 }
 
-static inline fres fp_mpyf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
+FPU_INLINE fres fp_mpyf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
     int ea = (int)(((a40 >> 32) & 0xFF) ^ 0x80), eb = (int)(((b40 >> 32) & 0xFF) ^ 0x80);
     fres r;
     if (ea == 0 || eb == 0) { r.v = FP_ZERO40; r.f = FLAG_Z; return r; }
@@ -109,20 +113,20 @@ static inline fres fp_mpyf(const fpu_settings *s, uint64_t a40, uint64_t b40) {
     return fp_pack(s, (Ma * Mb) >> 15, ea + eb - 256);
 }
 
-static inline fres fp_negf(const fpu_settings *s, uint64_t a40) {
+FPU_INLINE fres fp_negf(const fpu_settings *s, uint64_t a40) {
     fres r;
     if (((a40 >> 32) & 0xFF) == 0x80) { r.v = FP_ZERO40; r.f = FLAG_Z; return r; }
     return fp_pack(s, -man_signed(a40), exp_signed(a40));
 }
 
-static inline fres fp_absf(const fpu_settings *s, uint64_t a40) {
+FPU_INLINE fres fp_absf(const fpu_settings *s, uint64_t a40) {
     fres r;
     if (((a40 >> 32) & 0xFF) == 0x80) { r.v = FP_ZERO40; r.f = FLAG_Z; return r; }
     if (!(a40 & 0x80000000u)) { r.v = a40; r.f = 0; return r; }
     return fp_pack(s, -man_signed(a40), exp_signed(a40));
 }
 
-static inline fres fp_norm(const fpu_settings *s, uint64_t a40) {
+FPU_INLINE fres fp_norm(const fpu_settings *s, uint64_t a40) {
     uint32_t m = (uint32_t)a40;
     fres r;
     if (((a40 >> 32) & 0xFF) == 0x80) { r.v = FP_ZERO40; r.f = m ? FLAG_UF : FLAG_Z; return r; }
@@ -130,7 +134,7 @@ static inline fres fp_norm(const fpu_settings *s, uint64_t a40) {
     return fp_pack(s, (int64_t)m - ((int64_t)(m & 0x80000000u) << 1), exp_signed(a40));
 }
 
-static inline fres fp_rnd(const fpu_settings *s, uint64_t a40) {
+FPU_INLINE fres fp_rnd(const fpu_settings *s, uint64_t a40) {
     fres r;
     if (((a40 >> 32) & 0xFF) == 0x80) { r.v = FP_ZERO40; r.f = FLAG_UF; return r; }
     int64_t M = man_signed(a40);
@@ -151,7 +155,7 @@ static inline fres fp_rnd(const fpu_settings *s, uint64_t a40) {
 }
 
 /* FIX: result is the 32-bit pattern */
-static inline fres fp_fix(uint64_t a40) {
+FPU_INLINE fres fp_fix(uint64_t a40) {
     fres r;
     if (((a40 >> 32) & 0xFF) == 0x80) { r.v = 0; r.f = FLAG_Z; return r; }
     int64_t M = man_signed(a40);
@@ -167,7 +171,7 @@ static inline fres fp_fix(uint64_t a40) {
     return r;
 }
 
-static inline fres fp_float(uint32_t i32) {
+FPU_INLINE fres fp_float(uint32_t i32) {
     fres r;
     if (i32 == 0) { r.v = FP_ZERO40; r.f = FLAG_Z; return r; }
     int64_t a = (int64_t)i32 - ((int64_t)(i32 & 0x80000000u) << 1);
@@ -179,12 +183,12 @@ static inline fres fp_float(uint32_t i32) {
     return r;
 }
 
-static inline uint64_t fp_lde(uint64_t dst40, uint64_t src40) {
+FPU_INLINE uint64_t fp_lde(uint64_t dst40, uint64_t src40) {
     if (((src40 >> 32) & 0xFF) == 0x80) return FP_ZERO40;
     return (src40 & 0xFF00000000ULL) | (dst40 & 0xFFFFFFFFu);
 }
 
-static inline uint64_t fp_ldm(uint64_t dst40, uint64_t src40) {
+FPU_INLINE uint64_t fp_ldm(uint64_t dst40, uint64_t src40) {
     return (dst40 & 0xFF00000000ULL) | (src40 & 0xFFFFFFFFu);
 }
 

@@ -15,6 +15,7 @@ from .timing import ALL_CAUSES
 RK_PLAIN, RK_ONCHIP, RK_DEVICE = 0, 1, 2
 OPF_FORBIDDEN_IN_SLOT, OPF_FLUSH, OPF_IDLE, OPF_ILLEGAL = 1, 2, 4, 8
 OPF_NOP = 16        # NOP with a register operand (or none): does nothing but take its cycles
+OPF_COND_FLUSH = 32  # a flushing instruction with a condition (it flushes untaken only by a setting)
 RP_SLOT = 1         # forbidden instruction in a delay slot: a = word
 RP_INTERLOCK = 2    # LDFI/LDII/SIGI waits for XF1: a = kind (0 load, 2 sigi)
 RP_SERIAL = 3       # serial port 0 enabled
@@ -38,7 +39,7 @@ def c_constants() -> list[tuple[str, int]]:
     """(C name, value) of every code above."""
     out = [(n, globals()[n]) for n in (
         "RK_PLAIN", "RK_ONCHIP", "RK_DEVICE", "OPF_FORBIDDEN_IN_SLOT", "OPF_FLUSH", "OPF_IDLE",
-        "OPF_ILLEGAL", "OPF_NOP", "RP_SLOT", "RP_INTERLOCK", "RP_SERIAL", "RP_ROM_WRITE", "RP_UNMAPPED",
+        "OPF_ILLEGAL", "OPF_NOP", "OPF_COND_FLUSH", "RP_SLOT", "RP_INTERLOCK", "RP_SERIAL", "RP_ROM_WRITE", "RP_UNMAPPED",
         "RP_DEVICE", "LG_INTERRUPT", "LG_IDLE", "REPORTS_FLUSH", "DECODED_PAGES_KEPT")]
     out += [(name, i) for i, name in enumerate(CAUSE_NAMES)]
     out.append(("NCAUSES", len(CAUSE_NAMES)))

@@ -20,7 +20,7 @@ from __future__ import annotations
 from . import cgen, csource, fpu, isa, onchip, timing as _timing
 from . import cpu as _cpu
 from .asm.operands import Direct, Imm, Indirect, Reg
-from .cabi import (LG_IDLE, LG_INTERRUPT, OPF_FLUSH, OPF_FORBIDDEN_IN_SLOT, OPF_IDLE, OPF_ILLEGAL,
+from .cabi import (LG_IDLE, LG_INTERRUPT, OPF_COND_FLUSH, OPF_FLUSH, OPF_FORBIDDEN_IN_SLOT, OPF_IDLE, OPF_ILLEGAL,
                    OPF_NOP, RK_DEVICE, RK_ONCHIP, RK_PLAIN, RP_DEVICE, RP_INTERLOCK, RP_ROM_WRITE,
                    RP_SERIAL, RP_SLOT, RP_UNMAPPED)
 from .bus import ADDRESS_MASK, PERIPH_END, PERIPH_START, RAM0_END, RAM0_START, RAM1_END, \
@@ -201,6 +201,7 @@ class Predecoder:
         it = _timing.instr_timing(d, self.dbcond_ar_in_decode)
         flags = (OPF_FORBIDDEN_IN_SLOT if f.sem in _cpu.FORBIDDEN_IN_SLOT else 0) | \
             (OPF_FLUSH if it.flush else 0) | (OPF_IDLE if word == IDLE_WORD else 0) | \
+            (OPF_COND_FLUSH if it.flush and d.cond > 0 else 0) | \
             (OPF_NOP if f.sem == "nop" and not isinstance(d.raw.get("src"), Indirect) else 0)
         ops = tuple(_opnd(d.raw[fl.role]) for fl in f.fields)
         return (h, f.cycles, max(d.cond, 0), flags, it.uses, it.writes, it.base, ops)

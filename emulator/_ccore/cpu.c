@@ -572,7 +572,8 @@ static __attribute__((noinline)) uint64_t *profile_page(Machine *m, uint32_t p) 
 }
 
 /* ---- one instruction (emulator.cpu CPU._step) --------------------------------------------- */
-static int64_t timing_cost(Timing *t, const Op *op, const Access *acc, int nacc, int taken);
+static int64_t timing_cost(Timing *t, const Op *op, const Access *acc, int nacc, int taken,
+                           int steady_tried);
 
 /* emulator.cpu CPU._timed's fast branch, exactly: while the pipeline is canonical (the model's
  * TimingModel.canonical), an instruction with an ideal fetch, no register stall and only
@@ -580,7 +581,9 @@ static int64_t timing_cost(Timing *t, const Op *op, const Access *acc, int nacc,
  * canonical; its accesses take their slots directly (a read when execute of the previous one
  * ends, a write one cycle later).  Returns 0 (and takes nothing) when the full model must time
  * it.  tests/emulator/test_ccore_lockstep.py checks it against the Python core. */
-static inline int timing_fast(Machine *m, const Op *op, const Access *acc, int n, int64_t *cost) {
+static inline __attribute__((always_inline)) int timing_fast(Machine *m, const Op *op,
+                                                              const Access *acc, int n,
+                                                              int64_t *cost, const int record) {
     Timing *t = &m->t;
     timing_window(t);
     int64_t ee = t->ee;
@@ -604,10 +607,12 @@ static inline int timing_fast(Machine *m, const Op *op, const Access *acc, int n
     if (base != 1 && !flush) t->steady = 0;     /* the shape is left (timing_steady) */
     BaseSplit bs = timing_retire(t, ee2, flush, op->writes, base);
     int64_t b = bs.b, br = bs.br;
-    t->last_causes[C_BASE] = b; t->last_causes[C_BRANCH] = br;
-    t->last_causes[C_REGISTER] = t->last_causes[C_MEMORY] = 0;
-    t->last_causes[C_WAIT] = t->last_causes[C_DMA] = 0;
-    t->last_reg_stall = 0; t->last_cache = 0; t->dma_delay = 0;
+    if (record) {             /* a single step's report (the lean loop has nobody to read it) */
+        t->last_causes[C_BASE] = b; t->last_causes[C_BRANCH] = br;
+        t->last_causes[C_REGISTER] = t->last_causes[C_MEMORY] = 0;
+        t->last_causes[C_WAIT] = t->last_causes[C_DMA] = 0;
+        t->last_reg_stall = 0; t->last_cache = 0; t->dma_delay = 0;
+    }
     t->totals[C_BASE] += b; t->totals[C_BRANCH] += br;
     *cost = base;
     return 1;
@@ -648,7 +653,7 @@ static inline int step_one(Machine *m) {
         if (t->ee != m->cycles) timing_sync(t, m->cycles);
         int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
         fast = fti < 0 && fs == t->ee - 2 &&
-               !((op->flags & OPF_FLUSH) && !t->s.untaken_branch_flushes && op->cond > 0) &&
+               !((op->flags & OPF_COND_FLUSH) && !t->s.untaken_branch_flushes) &&
                !(op->uses && t->ready[op->uses] >= m->cycles);
     }
     if (slot && (op->flags & OPF_FORBIDDEN_IN_SLOT)) report(m, RP_SLOT, op->word, 0, 0);
@@ -656,9 +661,9 @@ static inline int step_one(Machine *m) {
     uint32_t npc = exec_op(m, op, pc);
     int64_t c;
     if (m->timed) {
-        if (!(fast && m->t.ee == m->cycles && timing_fast(m, op, m->acc, m->nacc, &c))) {
+        if (!(fast && m->t.ee == m->cycles && timing_fast(m, op, m->acc, m->nacc, &c, 1))) {
             if (m->t.ee != m->cycles) timing_sync(&m->t, m->cycles);
-            c = timing_cost(&m->t, op, m->acc, m->nacc, npc != ((pc + 1) & 0xFFFFFFFFu));
+            c = timing_cost(&m->t, op, m->acc, m->nacc, npc != ((pc + 1) & 0xFFFFFFFFu), 0);
         }
         m->nacc = 0;
     } else {
@@ -716,6 +721,9 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     Op tmp;
     Timing *t = &m->t;
     int64_t cyc = m->cycles, ins = m->instructions;
+    /* a conditional flushing instruction leaves the canonical pipeline (timing_fast) unless an
+     * untaken one flushes too */
+    const unsigned cond_flush_slow = t->s.untaken_branch_flushes ? 0 : OPF_COND_FLUSH;
     while (cyc < m->limit) {
         uint32_t pc = m->pc;
         const Op *op = get_op(m, pc, &tmp);
@@ -731,8 +739,7 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
             }
             if (t->ee != cyc) timing_sync(t, cyc);
             int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
-            fast = fti < 0 && fs == t->ee - 2 &&
-                   !((op->flags & OPF_FLUSH) && !t->s.untaken_branch_flushes && op->cond > 0) &&
+            fast = fti < 0 && fs == t->ee - 2 && !(op->flags & cond_flush_slow) &&
                    !(op->uses && t->ready[op->uses] >= cyc);
         }
         if ((op->flags & OPF_NOP) && m->rpts && pc == (m->r[26] & ADDRESS_MASK) &&
@@ -784,7 +791,9 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
             int nd = m->nacc - 1;       /* data accesses, at acc[1..] */
             int taken = npc != ((pc + 1) & 0xFFFFFFFFu);
             c = -1;
+            int tried = 0;
             if (fti >= 0 && (fti & 1) && nd <= 1 && !t->cache.enabled && (fti >> 1) < 32) {
+                tried = 1;
                 /* an external fetch in the steady shape: timing_cost's first case, inline */
                 int it_flush = (op->flags & OPF_FLUSH) != 0;
                 int flush = it_flush && (taken || t->s.untaken_branch_flushes);
@@ -797,10 +806,10 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
                     Access *x = &m->acc[0];
                     x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)(fti >> 1);
                     x->external = (uint8_t)(fti & 1);
-                    if (!(fast && timing_fast(m, op, m->acc, m->nacc, &c)))
-                        c = timing_cost(t, op, m->acc, m->nacc, taken);
-                } else if (!(fast && timing_fast(m, op, m->acc + 1, nd, &c))) {
-                    c = timing_cost(t, op, m->acc + 1, nd, taken);
+                    if (!(fast && timing_fast(m, op, m->acc, m->nacc, &c, 0)))
+                        c = timing_cost(t, op, m->acc, m->nacc, taken, tried);
+                } else if (!(fast && timing_fast(m, op, m->acc + 1, nd, &c, 0))) {
+                    c = timing_cost(t, op, m->acc + 1, nd, taken, 0);
                 }
             }
             m->nacc = 0;

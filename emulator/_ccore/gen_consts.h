@@ -50,6 +50,7 @@
 #define OPF_IDLE 4  /* emulator.cabi */
 #define OPF_ILLEGAL 8  /* emulator.cabi */
 #define OPF_NOP 16  /* emulator.cabi */
+#define OPF_COND_FLUSH 32  /* emulator.cabi */
 #define RP_SLOT 1  /* emulator.cabi */
 #define RP_INTERLOCK 2  /* emulator.cabi */
 #define RP_SERIAL 3  /* emulator.cabi */

@@ -194,8 +194,14 @@ static inline __attribute__((always_inline)) BaseSplit timing_retire(Timing *t, 
                                                                      int flush, int writes,
                                                                      int64_t base) {
     if (flush) t->fetch_after = ee - FLUSH_REFILL;
-    if (writes)
-        for (int mk = 1; mk < 8; mk++) if (mk & writes) t->ready[mk] = ee + 1;
+    if (writes) {
+        /* every group set meeting `writes` (timing.py MASKS_WITH), one group bit at a time */
+        int64_t r = ee + 1, *rd = t->ready;
+        if (writes & 1) { rd[1] = r; rd[3] = r; rd[5] = r; }
+        if (writes & 2) { rd[2] = r; rd[3] = r; rd[6] = r; }
+        if (writes & 4) { rd[4] = r; rd[5] = r; rd[6] = r; }
+        rd[7] = r;
+    }
     t->instructions++;
     BaseSplit s = {base, 0};
     if (flush) {
@@ -425,12 +431,13 @@ static inline __attribute__((always_inline)) int64_t timing_steady(
  * timing_place, step for step; when a shape is not covered it returns -1 before changing
  * anything and timing_place does the work. */
 static inline __attribute__((always_inline)) int64_t timing_place_fx(
-        Timing *t, int base, int flush, int uses, int writes, const Access *acc, int nacc) {
+        Timing *t, int base, int flush, int uses, int writes, const Access *acc, int nacc,
+        int steady_tried) {
     if (t->cache.enabled || nacc > 4 || !acc[0].external || acc[0].kind != ACC_FETCH) return -1;
     int w = acc[0].wait < 32 ? t->wtab[acc[0].wait] : wait_states(t, acc[0].wait);
     if (w > 7) return -1;
     int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
-    {
+    if (!steady_tried) {
         int64_t c = timing_steady(t, base, flush, uses, writes, w, nacc == 2 ? &acc[1] : NULL,
                                   nacc <= 2, 1);
         if (c >= 0) return c;
@@ -552,12 +559,70 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
     return cycles;
 }
 
-static inline int64_t timing_cost(Timing *t, const Op *op, const Access *acc, int nacc, int taken) {
+/* timing_place for an instruction fetched from ideal memory (no fetch access) whose data
+ * accesses are all internal (RAM blocks, peripheral bus) with their slots free: off the
+ * canonical pipeline (timing_fast's case), a register stall or the instruction after one.  The
+ * same arithmetic as timing_place with f_end = fs and every alloc1 taking its first cycle; -1
+ * before changing anything when a slot is taken or an access is external (timing_place then). */
+static inline __attribute__((always_inline)) int64_t timing_place_ix(
+        Timing *t, int base, int flush, int uses, int writes, const Access *acc, int nacc) {
+    if (nacc > 4) return -1;
+    int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
+    int64_t d_start = fs + 1 > t->r_prev ? fs + 1 : t->r_prev;
+    int64_t d_work = d_start, reg_stall = 0;
+    if (uses) {
+        int64_t ready = t->ready[uses];
+        if (ready > d_work) d_work = ready;
+        reg_stall = d_work - d_start;
+    }
+    int64_t r_start = d_work + 1 > t->e_prev ? d_work + 1 : t->e_prev;
+    int64_t e_start = r_start + 1 > t->ee + 1 ? r_start + 1 : t->ee + 1;
+    int res[4];
+    for (int i = 0; i < nacc; i++) {
+        const Access *x = &acc[i];
+        if (x->external || x->kind == ACC_FETCH) return -1;
+        int r = block_of(x->addr);
+        res[i] = r;
+        if (r < 0) continue;
+        int same = 1;                 /* the ones before it of this instruction in that slot */
+        for (int j = 0; j < i; j++) same += acc[j].kind == x->kind && res[j] == r;
+        if (tl_count(&t->busy[r], x->kind == ACC_READ ? r_start : e_start) + same > t->capacity[r])
+            return -1;
+    }
+    /* commit: what timing_place would take and set */
+    if (fs - t->ee < t->min_lookback) t->min_lookback = fs - t->ee;
+    t->dma_delay = 0;
+    t->last_cache = 0;
+    for (int i = 0; i < nacc; i++)
+        if (res[i] >= 0) tl_add(&t->busy[res[i]], acc[i].kind == ACC_READ ? r_start : e_start);
+    int64_t ee = e_start + base - 1;  /* an internal write ends at e_start <= ee */
+    t->last_reg_stall = reg_stall;
+    int64_t cycles = ee - t->ee;
+    t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
+    t->steady = 0;
+    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
+    int64_t *lc = t->last_causes;
+    int64_t extra = cycles - base;
+    int64_t rg = reg_stall < extra ? reg_stall : extra;
+    int64_t mem = extra - rg;
+    lc[C_BASE] = bs.b; lc[C_BRANCH] = bs.br; lc[C_REGISTER] = rg; lc[C_DMA] = 0; lc[C_WAIT] = 0;
+    lc[C_MEMORY] = mem;
+    t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_REGISTER] += rg;
+    t->totals[C_MEMORY] += mem;
+    return cycles;
+}
+
+/* `steady_tried`: the caller has just tried timing_steady with these very arguments and it
+ * failed (the lean loop's inline attempt), so timing_place_fx need not try it again */
+static inline int64_t timing_cost(Timing *t, const Op *op, const Access *acc, int nacc, int taken,
+                                  int steady_tried) {
     int it_flush = (op->flags & OPF_FLUSH) != 0;
     int flush = it_flush && (taken || t->s.untaken_branch_flushes);
     int base = (flush || !it_flush) ? op->tbase : 1;
     timing_window(t);
-    int64_t c = timing_place_fx(t, base, flush, op->uses, op->writes, acc, nacc);
+    int64_t c = (nacc && acc[0].kind == ACC_FETCH)
+        ? timing_place_fx(t, base, flush, op->uses, op->writes, acc, nacc, steady_tried)
+        : timing_place_ix(t, base, flush, op->uses, op->writes, acc, nacc);
     if (c >= 0) return c;
     return timing_place(t, base, flush, op->uses, op->writes, acc, nacc);
 }

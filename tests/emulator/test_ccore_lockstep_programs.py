@@ -91,3 +91,60 @@ def test_a_machine_is_freed_by_the_collector():
     del cpu
     gc.collect()
     assert ref() is None
+
+
+#: register stalls from ideal program memory with internal data accesses: an AR written by one
+#: instruction and used for addressing by the next (the stall), the instruction after it, two
+#: reads of one RAM block in one instruction, a read of the word the previous one wrote, and two
+#: RAM blocks at once (the compiled core's timing_place_ix takes these while the slots are free)
+STALL_LOOP = """
+        .text
+start:  nop
+loop:   ldi ar4, ar0
+        ldi ar5, ar1
+        ldi *ar0++, r2 || ldi *ar1++, r3
+        addi3 *ar0++, *ar1++, r4
+        sti r4, *ar1
+        ldi *ar1, r5
+        subi 1, ar1
+        sti r5, *ar1++
+        ldi *-ar0(1), r6
+        mpyi3 *ar0, *ar0, r7
+        db ar7, loop
+        idle
+"""
+
+
+def _stall_machine(core):
+    cpu = bench._machine(STALL_LOOP, True, 0, core)
+    cpu.set_reg("ar7", 40)
+    cpu.set_reg("ar4", RAM0_START)
+    cpu.set_reg("ar5", RAM1_START)
+    for k in range(4):
+        cpu.bus.poke(RAM0_START + k, 3 + k)
+        cpu.bus.poke(RAM1_START + k, 100 * k + 1)
+    return cpu
+
+
+def test_register_stalls_from_ideal_memory_step_by_step_and_run():
+    py, c = _stall_machine("python"), _stall_machine("c")
+    steps = 0
+    while True:
+        rp, rc = py.step(), c.step()
+        assert rp == rc, steps
+        assert _state(py) == _state(c), f"step {steps} pc 0x{py.pc:06x}"
+        if rp is None and not py.idle:
+            assert py.last_causes == c.last_causes, steps
+        steps += 1
+        if rp is not None or py.idle:
+            break
+        assert steps < 5_000
+    assert steps > 400
+    assert py.timing.totals.get("register", 0) > 0         # the stalls happened
+    ends = []
+    for core in ("python", "c"):                             # the run loops, not stepped
+        cpu = _stall_machine(core)
+        reason = cpu.run(None)
+        ends.append((reason, _state(cpu), cpu.timing.totals))
+    assert ends[0] == ends[1]
+    assert ends[0][0] == "idle"

@@ -798,13 +798,10 @@ def generate() -> str:
     out.append("")
     out.append("#define C31_NUM_HANDLERS %d" % (len(handler_table()) + 1))
     out.append("")
-    # `timed`: m->timed, a constant where the caller's loop is specialised on it (the memory
-    # accesses' RD/WR note an access for the timing model only when timed)
-    out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc,")
-    out.append("                                                          const int timed) {")
+    out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
     out.append("    uint64_t *R = m->r;")
     out.append("    uint32_t nxt = (pc + 1) & 0xFFFFFF;")
-    out.append("    (void)R; (void)nxt; (void)timed;")
+    out.append("    (void)R; (void)nxt;")
     out.append("    switch (op->h) {")
     for (i, modes), hid in sorted(handler_table().items(), key=lambda kv: kv[1]):
         f = isa.FORMS[i]

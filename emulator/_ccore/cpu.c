@@ -199,24 +199,22 @@ static inline __attribute__((always_inline)) void note(Machine *m, uint32_t a, i
     }
 }
 
-/* `timed` is m->timed (a constant in the run loop's specialised copies, gen_ops.h's exec_op) */
-static inline __attribute__((always_inline)) uint32_t RD_(Machine *m, uint32_t a, const int timed) {
+static inline __attribute__((always_inline)) uint32_t RD_(Machine *m, uint32_t a) {
     uint32_t *p = m->rpage[a >> PAGE_BITS];
     uint32_t v = (p && !m->log_accesses) ? p[a & PAGE_MASK] : bus_read(m, a);
-    if (timed) note(m, a, ACC_READ);
+    if (m->timed) note(m, a, ACC_READ);
     return v;
 }
 
-static inline __attribute__((always_inline)) void WR_(Machine *m, uint32_t a, uint32_t v,
-                                                      const int timed) {
+static inline __attribute__((always_inline)) void WR_(Machine *m, uint32_t a, uint32_t v) {
     uint32_t *p = m->wpage[a >> PAGE_BITS];
     if (p && !m->log_accesses) { p[a & PAGE_MASK] = v; invalidate_op(m, a); }
     else bus_write(m, a, v);
-    if (timed) note(m, a, ACC_WRITE);
+    if (m->timed) note(m, a, ACC_WRITE);
 }
 
-#define RD(a) RD_(m, (a), m->timed)
-#define WR(a, v) WR_(m, (a), (v), m->timed)
+#define RD(a) RD_(m, (a))
+#define WR(a, v) WR_(m, (a), (v))
 
 /* ---- addressing ------------------------------------------------------------------------- */
 static uint32_t rev24(uint32_t v) {
@@ -415,16 +413,7 @@ static uint32_t illegal_op(Machine *m, const Op *op, uint32_t pc) {
     return 0;
 }
 
-/* the handlers' accesses: exec_op's `timed` */
-#undef RD
-#undef WR
-#define RD(a) RD_(m, (a), timed)
-#define WR(a, v) WR_(m, (a), (v), timed)
 #include "gen_ops.h"
-#undef RD
-#undef WR
-#define RD(a) RD_(m, (a), m->timed)
-#define WR(a, v) WR_(m, (a), (v), m->timed)
 
 /* ---- predecoded instructions ------------------------------------------------------------- */
 static int predecode(Machine *m, uint32_t pc, uint32_t word, Op *out);   /* module.c */
@@ -669,7 +658,7 @@ static inline int step_one(Machine *m) {
     }
     if (slot && (op->flags & OPF_FORBIDDEN_IN_SLOT)) report(m, RP_SLOT, op->word, 0, 0);
     int was_low = m->lowpower;
-    uint32_t npc = exec_op(m, op, pc, m->timed);
+    uint32_t npc = exec_op(m, op, pc);
     int64_t c;
     if (m->timed) {
         if (!(fast && m->t.ee == m->cycles && timing_fast(m, op, m->acc, m->nacc, &c, 1))) {
@@ -796,7 +785,7 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
             m->nacc = 0;
             continue;
         }
-        uint32_t npc = exec_op(m, op, pc, timed);
+        uint32_t npc = exec_op(m, op, pc);
         int64_t c;
         if (timed) {
             int nd = m->nacc - 1;       /* data accesses, at acc[1..] */

@@ -38,11 +38,10 @@ static const uint8_t COND_TABLE_C[32][128] = {
 
 #define C31_NUM_HANDLERS 308
 
-static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc,
-                                                          const int timed) {
+static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)timed;
+    (void)R; (void)nxt;
     switch (op->h) {
     case 1: {  /* absi reg reg (absi) */
         uint32_t x3 = 0;

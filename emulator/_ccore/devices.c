@@ -218,7 +218,7 @@ typedef struct {
     double trace_t0, trace_t1; int first_sample, has_trace; double no_trace_volts;
     double unconnected_volts;
     /* the trace's arrays, owned by Python (buffers kept alive there) */
-    /* the signals' record for waveforms (emulator/vcd.py) while probing: board lines, chip
+    /* the signals' record for waveforms (frontend/vcd.py) while probing: board lines, chip
      * selects, multiplexer settings, conversions; the serial lines keep their whole history */
     int probing;
     struct Probe { int64_t tick; int32_t sig, value; } *probe; int64_t nprobe, capprobe;

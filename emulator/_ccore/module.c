@@ -846,7 +846,7 @@ static PyObject *Pb_catch_up(PyMachine *self, PyObject *noargs) {
     Py_RETURN_NONE;
 }
 
-/* waveforms (emulator/vcd.py): probing on/off; the record so far (bytes of (tick, sig, value)
+/* waveforms (frontend/vcd.py): probing on/off; the record so far (bytes of (tick, sig, value)
  * rows, int64/int32/int32) handed over and cleared; a serial line's steps up to a tick (or its
  * receiver's horizon, if earlier, unless horizon=False at the run's end: the tick returned) handed
  * over (the last one stays: the level from then on); a UART's (tx line, rx line) */

@@ -66,9 +66,10 @@ def _machine(src: str, timing: bool = False, wait_states: int = 0, core: str | N
     return cpu
 
 
-def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0,
-            core: str | None = None) -> tuple[float, int]:
-    """(M instructions/s, instructions) of one run of loop `kind` with `n` iterations."""
+def kernel(kind: str, n: int, timing: bool = False, wait_states: int = 0,
+           core: str | None = None):
+    """The CPU of loop `kind` ("int" or "float") with `n` iterations, ready to run to its IDLE
+    (the tests run the same machines step by step)."""
     if kind == "int":
         cpu = _machine(INT_LOOP, timing, wait_states, core)
         cpu.set_reg("ar1", n)
@@ -85,6 +86,13 @@ def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0,
         for k in range(4):
             cpu.bus.poke(RAM0_START + k, 0x00400000)      # 1.5
             cpu.bus.poke(RAM1_START + k, 0xFF000000)      # 0.5
+    return cpu
+
+
+def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0,
+            core: str | None = None) -> tuple[float, int]:
+    """(M instructions/s, instructions) of one run of loop `kind` with `n` iterations."""
+    cpu = kernel(kind, n, timing, wait_states, core)
     t0 = time.perf_counter()
     reason = cpu.run(None)
     dt = time.perf_counter() - t0

@@ -205,6 +205,20 @@ static inline __attribute__((always_inline)) int64_t alloc1(Timing *t, int res, 
     return c;
 }
 
+/* The decode and read stages of an instruction whose fetch ends at f_end (emulator.timing
+ * TimingModel._place): decode starts after the fetch and when the previous decode has moved on,
+ * waits for the registers it uses (the register stall), and the read stage follows it when the
+ * previous read has moved on.  Returns the read's start; *d_start and *reg_stall are set. */
+static inline __attribute__((always_inline)) int64_t stage_starts(
+        const Timing *t, int64_t f_end, int uses, int64_t *d_start, int64_t *reg_stall) {
+    int64_t d = f_end + 1 > t->r_prev ? f_end + 1 : t->r_prev;
+    int64_t d_work = d;
+    if (uses && t->ready[uses] > d_work) d_work = t->ready[uses];
+    *d_start = d;
+    *reg_stall = d_work - d;
+    return d_work + 1 > t->e_prev ? d_work + 1 : t->e_prev;
+}
+
 /* What every placement does once the instruction's execute end `ee` is known (timing.py
  * _place's tail): a flush holds the next fetch, written register groups are ready a cycle after,
  * and the base cycles are split into base and branch (a flush's refill counts as branch). */
@@ -261,16 +275,9 @@ static int64_t timing_place(Timing *t, int base, int flush, int uses, int writes
             f_end = res >= 0 ? alloc1(t, res, fs) : fs;
         }
     }
-    int64_t d_start = f_end + 1 > t->r_prev ? f_end + 1 : t->r_prev;
-    int64_t d_work = d_start;
-    int64_t reg_stall = 0;
-    if (uses) {
-        int64_t ready = t->ready[uses];
-        if (ready > d_work) d_work = ready;
-        reg_stall = d_work - d_start;
-    }
+    int64_t d_start, reg_stall;
+    int64_t r_start = stage_starts(t, f_end, uses, &d_start, &reg_stall);
     t->last_reg_stall = reg_stall;
-    int64_t r_start = d_work + 1 > t->e_prev ? d_work + 1 : t->e_prev;
     int64_t r_end = r_start;
     if (has_rw) {
         for (int i = 0; i < nacc; i++) {
@@ -466,14 +473,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
     if (f0 < 0) return -1;
     int64_t f_end = f0 + w;
     int64_t waits = w;
-    int64_t d_start = f_end + 1 > t->r_prev ? f_end + 1 : t->r_prev;
-    int64_t d_work = d_start, reg_stall = 0;
-    if (uses) {
-        int64_t ready = t->ready[uses];
-        if (ready > d_work) d_work = ready;
-        reg_stall = d_work - d_start;
-    }
-    int64_t r_start = d_work + 1 > t->e_prev ? d_work + 1 : t->e_prev;
+    int64_t d_start, reg_stall;
+    int64_t r_start = stage_starts(t, f_end, uses, &d_start, &reg_stall);
     /* the data accesses in timing_place's order: reads at r_start, then writes at e_start; an
      * internal one needs a free slot of its block (counting the ones before it in this
      * instruction that take the same slot); one external access may wait for its slots */
@@ -588,14 +589,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_ix(
         Timing *t, int base, int flush, int uses, int writes, const Access *acc, int nacc) {
     if (nacc > 4) return -1;
     int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
-    int64_t d_start = fs + 1 > t->r_prev ? fs + 1 : t->r_prev;
-    int64_t d_work = d_start, reg_stall = 0;
-    if (uses) {
-        int64_t ready = t->ready[uses];
-        if (ready > d_work) d_work = ready;
-        reg_stall = d_work - d_start;
-    }
-    int64_t r_start = d_work + 1 > t->e_prev ? d_work + 1 : t->e_prev;
+    int64_t d_start, reg_stall;
+    int64_t r_start = stage_starts(t, fs, uses, &d_start, &reg_stall);
     int64_t e_start = r_start + 1 > t->ee + 1 ? r_start + 1 : t->ee + 1;
     int res[4];
     for (int i = 0; i < nacc; i++) {

@@ -17,20 +17,7 @@ def _state(cpu):
 
 
 def _kernel(kind, timing, waits, core, n):
-    cpu = bench._machine(bench.INT_LOOP if kind == "int" else bench.FLOAT_LOOP, timing, waits,
-                         core)
-    if kind == "int":
-        cpu.set_reg("ar1", n)
-        cpu.set_reg("ar0", RAM0_START)
-        cpu.set_reg("ar2", RAM1_START)
-    else:
-        cpu.set_reg("rc", n)
-        cpu.set_reg("ar4", RAM0_START)
-        cpu.set_reg("ar5", RAM1_START)
-        for k in range(4):
-            cpu.bus.poke(RAM0_START + k, 0x00400000)
-            cpu.bus.poke(RAM1_START + k, 0xFF000000)
-    return cpu
+    return bench.kernel(kind, n, timing, waits, core)
 
 
 @pytest.mark.parametrize("kind", ["int", "float"])

@@ -98,20 +98,8 @@ def test_firmware_on_the_board_same_cycles_with_and_without_the_shortcuts(timing
 
 
 def _kernel(kind, waits, steady, n=300):
-    cpu = bench._machine(bench.INT_LOOP if kind == "int" else bench.FLOAT_LOOP, True, waits,
-                         "python")
+    cpu = bench.kernel(kind, n, True, waits, "python")
     _shortcuts(cpu, steady)
-    if kind == "int":
-        cpu.set_reg("ar1", n)
-        cpu.set_reg("ar0", RAM0_START)
-        cpu.set_reg("ar2", RAM1_START)
-    else:
-        cpu.set_reg("rc", n)
-        cpu.set_reg("ar4", RAM0_START)
-        cpu.set_reg("ar5", RAM1_START)
-        for k in range(4):
-            cpu.bus.poke(RAM0_START + k, 0x00400000)
-            cpu.bus.poke(RAM1_START + k, 0xFF000000)
     log = []
     _record_starts(cpu, log)
     reason = cpu.run(2_000_000)

@@ -600,6 +600,15 @@ class CPU:
         except KeyError:
             return self._compile(pc)
 
+    def _block_end(self) -> tuple[int, int]:
+        """(RE, RE + 1) while a block repeat is on (ST.RM), else (-5, -5): what the hot loops
+        compare each instruction's address and next address with."""
+        r = self.r
+        if r[REG_ST] & ST_RM:
+            re_ = r[REG_RE] & ADDRESS_MASK
+            return re_, re_ + 1
+        return -5, -5
+
     def _fast(self, limit: int) -> None:
         """The hot loop: straight-line code, standard branches and RPTB ends."""
         r = self.r
@@ -612,11 +621,7 @@ class CPU:
         pc = self.pc
         cyc = self.cycles
         n = 0
-        if r[REG_ST] & ST_RM:
-            re_ = r[REG_RE] & ADDRESS_MASK
-            re1 = re_ + 1
-        else:
-            re_ = re1 = -5
+        re_, re1 = self._block_end()
         try:
             while cyc < lim[0]:
                 try:
@@ -644,11 +649,7 @@ class CPU:
                     if not lim[0]:
                         # a call for attention: go on here when run() would come straight back
                         limit = lim[0] = self._resume(limit, cyc)
-                        if r[21] & 0x100:
-                            re_ = r[26] & 0xFFFFFF
-                            re1 = re_ + 1
-                        else:
-                            re_ = re1 = -5
+                        re_, re1 = self._block_end()
                 pc = npc
         finally:
             self.pc = pc
@@ -724,11 +725,7 @@ class CPU:
             model.sync(cyc)
         fast = self._fast_mode = model.canonical()
         steady = use_steady and model.steady_shape()
-        if r[REG_ST] & ST_RM:
-            re_ = r[REG_RE] & ADDRESS_MASK
-            re1 = re_ + 1
-        else:
-            re_ = re1 = -5
+        re_, re1 = self._block_end()
         try:
             while cyc < lim[0]:
                 try:
@@ -861,11 +858,7 @@ class CPU:
                     if not lim[0]:
                         # a call for attention: go on here when run() would come straight back
                         limit = lim[0] = self._resume(limit, cyc)
-                        if r[21] & 0x100:
-                            re_ = r[26] & 0xFFFFFF
-                            re1 = re_ + 1
-                        else:
-                            re_ = re1 = -5
+                        re_, re1 = self._block_end()
                 pc = npc
         finally:
             acc.clear()

@@ -102,8 +102,9 @@ def measure(kind: str, n: int, timing: bool = False, wait_states: int = 0,
 
 
 #: the host reference: a plain Python loop of this many steps, timed (median of 5) beside the
-#: kernels, so figures taken on different days (this kind of machine's speed varies by up to
-#: half) can be compared by it
+#: kernels, a gauge of the host's speed when they were measured (this kind of machine's speed
+#: varies by up to half; the gauge follows the load fully and the machine's speed levels only
+#: in part, so figures of different days are compared with care)
 HOST_REFERENCE_STEPS = 10_000_000
 
 
@@ -138,7 +139,7 @@ def main(argv: list[str]) -> int:
     from .core import announce
     announce()
     print(f"host reference: sum(range({HOST_REFERENCE_STEPS:,})) in {host_reference_ms():.0f} ms "
-          f"(median of 5; compare figures of different days by it)")
+          f"(median of 5: the host's speed when these were measured)")
     print(f"CPU kernels on the {core} core:")
     cases = []
     for kind, label in (("int", "integer/AR loop"), ("float", "float MAC loop (MPYF3||ADDF3)")):

@@ -39,8 +39,8 @@ def c_constants() -> list[tuple[str, int]]:
     """(C name, value) of every code above."""
     out = [(n, globals()[n]) for n in (
         "RK_PLAIN", "RK_ONCHIP", "RK_DEVICE", "OPF_FORBIDDEN_IN_SLOT", "OPF_FLUSH", "OPF_IDLE",
-        "OPF_ILLEGAL", "OPF_NOP", "OPF_COND_FLUSH", "RP_SLOT", "RP_INTERLOCK", "RP_SERIAL", "RP_ROM_WRITE", "RP_UNMAPPED",
-        "RP_DEVICE", "LG_INTERRUPT", "LG_IDLE", "REPORTS_FLUSH", "DECODED_PAGES_KEPT")]
+        "OPF_ILLEGAL", "OPF_NOP", "OPF_COND_FLUSH", "RP_SLOT", "RP_INTERLOCK", "RP_SERIAL",
+        "RP_ROM_WRITE", "RP_UNMAPPED", "RP_DEVICE", "LG_INTERRUPT", "LG_IDLE", "REPORTS_FLUSH", "DECODED_PAGES_KEPT")]
     out += [(name, i) for i, name in enumerate(CAUSE_NAMES)]
     out.append(("NCAUSES", len(CAUSE_NAMES)))
     return out

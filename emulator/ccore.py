@@ -20,9 +20,9 @@ from __future__ import annotations
 from . import cgen, csource, fpu, isa, onchip, timing as _timing
 from . import cpu as _cpu
 from .asm.operands import Direct, Imm, Indirect, Reg
-from .cabi import (LG_IDLE, LG_INTERRUPT, OPF_COND_FLUSH, OPF_FLUSH, OPF_FORBIDDEN_IN_SLOT, OPF_IDLE, OPF_ILLEGAL,
-                   OPF_NOP, RK_DEVICE, RK_ONCHIP, RK_PLAIN, RP_DEVICE, RP_INTERLOCK, RP_ROM_WRITE,
-                   RP_SERIAL, RP_SLOT, RP_UNMAPPED)
+from .cabi import (LG_IDLE, LG_INTERRUPT, OPF_COND_FLUSH, OPF_FLUSH, OPF_FORBIDDEN_IN_SLOT,
+                   OPF_IDLE, OPF_ILLEGAL, OPF_NOP, RK_DEVICE, RK_ONCHIP, RK_PLAIN, RP_DEVICE,
+                   RP_INTERLOCK, RP_ROM_WRITE, RP_SERIAL, RP_SLOT, RP_UNMAPPED)
 from .bus import ADDRESS_MASK, PERIPH_END, PERIPH_START, RAM0_END, RAM0_START, RAM1_END, \
     RAM1_START, BusError
 from .decode import ShortFloat, Target, decode

@@ -48,7 +48,7 @@ from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
 from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
                   WORD_MASK, Bus, BusError)
-from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE,
+from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE, base_split,
                      INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
                   REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST, ST_C, ST_CC, ST_CE,  # noqa: F401
@@ -791,12 +791,9 @@ class CPU:
                             if npc != pc + 1 or untaken_flushes:
                                 ee = es + base - 1
                                 model._fetch_after = ee - FLUSH_REFILL
-                                if base > FLUSH_REFILL + 1:
-                                    s_base += base - FLUSH_REFILL - 1
-                                    s_branch += FLUSH_REFILL + 1
-                                else:
-                                    s_base += 1
-                                    s_branch += base - 1
+                                sb, sbr = base_split(base, True)
+                                s_base += sb
+                                s_branch += sbr
                                 fast = True
                             else:
                                 base = 1

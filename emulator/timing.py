@@ -394,6 +394,16 @@ _PRUNE_KEEP = 64
 STEADY_PATH = True
 
 
+def base_split(base: int, flush: bool) -> tuple[int, int]:
+    """An instruction's base cycles as the causes (base, branch): a flush's refill, FLUSH_REFILL
+    + 1 cycles, counts as branch, leaving at least one base cycle."""
+    if not flush:
+        return base, 0
+    if base > FLUSH_REFILL + 1:
+        return base - FLUSH_REFILL - 1, FLUSH_REFILL + 1
+    return 1, base - 1
+
+
 def _page_blocks() -> list:
     """TimingModel._block of every 1K page (the internal blocks and the peripheral bus are whole
     pages; checked here)."""
@@ -785,12 +795,7 @@ class TimingModel:
             self._prune()
         self.instructions += 1
         # causes
-        if flush:
-            b, br = base - FLUSH_REFILL - 1, FLUSH_REFILL + 1
-            if b < 1:
-                b, br = 1, base - 1
-        else:
-            b, br = base, 0
+        b, br = base_split(base, flush)
         extra = cycles - base
         if extra == 0 and notes is None:
             key = (b, br)

@@ -36,6 +36,8 @@ import os
 import sys
 from pathlib import Path
 
+from firmware.constants import DEFAULT_ESTIMATOR, ESTIMATORS
+
 FIRMWARE_DIR = Path(__file__).resolve().parent
 BUILD_DIR = FIRMWARE_DIR / "build"
 MAIN_SOURCE = FIRMWARE_DIR / "imu.asm"
@@ -43,9 +45,6 @@ MAIN_SOURCE = FIRMWARE_DIR / "imu.asm"
 SOURCES = (MAIN_SOURCE, FIRMWARE_DIR / "constants.asm", FIRMWARE_DIR / "math.asm",
            FIRMWARE_DIR / "enhanced.asm", Path(__file__).resolve())
 IMAGE_NAME = "imu.out"
-#: the estimators, by name: the value of the assembler define ESTIMATOR (imu.asm `.if ESTIMATOR`)
-ESTIMATORS = {"paper": 0, "enhanced": 1}
-DEFAULT_ESTIMATOR = "paper"
 #: the image of each estimator in BUILD_DIR
 IMAGE_NAMES = {"paper": IMAGE_NAME, "enhanced": "imu-enhanced.out"}
 BOARD_INC = "board.inc"

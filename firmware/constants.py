@@ -8,6 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 CONSTANTS_PATH = Path(__file__).with_name("constants.asm")
+#: the firmware's roll/pitch estimators, by name: the value of the assembler define ESTIMATOR
+#: (imu.asm `.if ESTIMATOR`); the paper's is the default
+ESTIMATORS = {"paper": 0, "enhanced": 1}
+DEFAULT_ESTIMATOR = "paper"
 
 
 class ConstantsError(ValueError):

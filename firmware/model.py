@@ -71,13 +71,11 @@ from pathlib import Path
 import numpy as np
 
 from firmware import frames as fr
-from firmware.constants import (CONSTANTS_PATH, Constants, ConstantsError,  # noqa: F401 - the model's API
-                                read_constants)
+from firmware.constants import (CONSTANTS_PATH, ESTIMATORS, Constants,  # noqa: F401 - its API
+                                ConstantsError, read_constants)
 
 #: the enhanced estimator's constants (read only by the enhanced variant, ESTIMATOR = 1)
 ENHANCED_CONSTANTS_PATH = Path(__file__).with_name("enhanced.asm")
-#: the firmware's estimators, by name: the value of the assembler symbol ESTIMATOR
-ESTIMATORS = {"paper": 0, "enhanced": 1}
 
 CHANNELS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 

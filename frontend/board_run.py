@@ -55,6 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from emulator.core import CoreError, add_option as add_core_option, choose as choose_core
+from firmware.constants import ESTIMATORS
 
 #: output directory when --out is not given (the issue: `out/`)
 DEFAULT_OUT = "out"
@@ -123,8 +124,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="count the instruction table's base cycles only (no wait states, "
                         "pipeline conflicts or cache)")
     p.add_argument("--feed", metavar="UART=FILE", action="append", default=[])
-    p.add_argument("--estimator", choices=("paper", "enhanced"), default=None,
-                   help="the firmware's roll/pitch estimator (firmware/build.py ESTIMATORS; "
+    p.add_argument("--estimator", choices=tuple(ESTIMATORS), default=None,
+                   help="the firmware's roll/pitch estimator (firmware/constants.py ESTIMATORS; "
                         "default paper): which image is built, or the ESTIMATOR define of "
                         "--firmware")
     p.add_argument("--compass", choices=("on", "off"), default=None,

@@ -59,6 +59,7 @@ from emulator.cpu import (INT_VECTOR_BASE, INTERRUPT_NAMES, ST_C, ST_CC, ST_CE, 
                   ST_OVM, ST_RM, ST_UF, ST_V, ST_Z, TINT0)
 from emulator.isa import REG_NAMES
 from emulator.onchip import BUS_CONTROL, TIMER_BASES, TIMER_COUNTER, TIMER_GCR, TIMER_PERIOD
+from firmware.constants import ESTIMATORS
 
 #: ST flags as `info registers` spells them (SPRU031 3.1.7)
 ST_FLAGS = (("C", ST_C), ("V", ST_V), ("Z", ST_Z), ("N", ST_N), ("UF", ST_UF), ("LV", ST_LV),
@@ -1150,7 +1151,7 @@ def _parser():
     src.add_argument("--bare", metavar="IMAGE", help="a program on the bare machine (no board)")
     p.add_argument("--trace", metavar="FILE")
     p.add_argument("--compass", choices=("on", "off"))
-    p.add_argument("--estimator", choices=("paper", "enhanced"), default=None,
+    p.add_argument("--estimator", choices=tuple(ESTIMATORS), default=None,
                    help="the firmware's roll/pitch estimator (as run --estimator)")
     p.add_argument("--define", metavar="NAME=VALUE", action="append", default=[])
     p.add_argument("--snapshot-memory", metavar="MB", default=str(SNAPSHOT_BUDGET_MB),

@@ -43,6 +43,8 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from firmware.constants import DEFAULT_ESTIMATOR, ESTIMATORS
+
 MAGIC = "# c31-imu golden v1"
 #: where the golden files live (traces/golden/)
 GOLDEN_DIR = Path(__file__).resolve().parents[1] / "traces" / "golden"
@@ -303,9 +305,6 @@ def trace_names(items: list[str]) -> list[str]:
 
 #: the golden files of a firmware variant other than the paper's: NAME.<estimator>.golden.gz
 #: (the paper's keep their names, NAME.golden.gz)
-DEFAULT_ESTIMATOR = "paper"
-
-
 def golden_path(directory: Path, name: str, estimator: str = DEFAULT_ESTIMATOR) -> Path:
     tag = "" if estimator == DEFAULT_ESTIMATOR else f".{estimator}"
     return Path(directory) / f"{name}{tag}{SUFFIX}"
@@ -364,7 +363,7 @@ def _parser():
                    help="record: seconds per trace (default: the whole trace); check: compare "
                         "only the first S seconds with the file's beginning")
     p.add_argument("--jobs", metavar="N", help="check: traces run at once (default: every core)")
-    p.add_argument("--estimator", choices=("paper", "enhanced"), default=DEFAULT_ESTIMATOR,
+    p.add_argument("--estimator", choices=tuple(ESTIMATORS), default=DEFAULT_ESTIMATOR,
                    help="the firmware variant (default paper); the enhanced one's files are "
                         "NAME.enhanced.golden.gz")
     add_option(p)

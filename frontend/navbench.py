@@ -33,12 +33,13 @@ import sys
 
 import numpy as np
 
+from firmware.constants import ESTIMATORS
+
 #: the libraries of the `nav` extra: import name -> the columns they give
 LIBRARIES = {"vqf": ("VQF",), "ahrs": ("Madgwick", "Mahony"), "imufusion": ("imufusion",)}
 #: a library's implied up direction at the end of calibration must be this close to the
 #: accelerometers' (deg), else its quaternion convention is not the one assumed
 CONVENTION_CHECK_DEG = 5.0
-ESTIMATORS = ("paper", "enhanced")
 
 
 def available_libraries() -> tuple[dict, list[str]]:

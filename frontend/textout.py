@@ -18,6 +18,14 @@ BLOCK_LINES = 1 << 16
 _P10 = 10 ** np.arange(20, dtype=np.uint64)
 
 
+def _seconds(times) -> np.ndarray:
+    """times as float64 seconds, or ValueError when one is not finite or is negative."""
+    t = np.asarray(times, dtype=np.float64)
+    if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0):
+        raise ValueError("fixed_ns: times must be finite and >= 0")
+    return t
+
+
 def fixed_ns(times) -> np.ndarray:
     """The integer n with "{:.9f}".format(t) == n / 10^9 written out, for each t >= 0.
 
@@ -25,9 +33,7 @@ def fixed_ns(times) -> np.ndarray:
     2^44 ns, 4.8 hours), so rounding it to an integer is the exact decimal rounding unless its
     fraction lies near one half; those few (and anything past 2^44 ns) go through Python's own
     formatting."""
-    t = np.asarray(times, dtype=np.float64)
-    if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0):
-        raise ValueError("fixed_ns: times must be finite and >= 0")
+    t = _seconds(times)
     x = t * 1e9
     n = np.rint(x)
     frac = x - np.floor(x)
@@ -72,10 +78,7 @@ def labels(names, index) -> _Part:
 def fixed9(times) -> _Part:
     """A column of seconds written as "{:.9f}" (fixed_ns a block at a time: a long file's
     column is not converted whole)."""
-    t = np.asarray(times, dtype=np.float64)
-    if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0):
-        raise ValueError("fixed_ns: times must be finite and >= 0")
-    return _Part("fixed9", t)
+    return _Part("fixed9", _seconds(times))
 
 
 def _digits(v: np.ndarray, min_width: int = 1) -> tuple[np.ndarray, np.ndarray]:

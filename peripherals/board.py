@@ -498,16 +498,14 @@ class Board:
         after its time) for `received_stream`; a word's bytes share one time object, so it is
         converted once."""
         import numpy as np
-        from fractions import Fraction
         if not items:
             return
-        tps = self.timebase.ticks_per_s
+        at = self.timebase.ticks_at_or_after
         ks = []
         last, k = None, None
         for t, _ in items:
             if t is not last:
-                f = Fraction(t)
-                k = -(-f.numerator * tps // f.denominator)
+                k = at(t)
                 last = t
             ks.append(k)
         ticks = np.array(ks, dtype=np.int64)
@@ -518,16 +516,12 @@ class Board:
         """_record_fed of (time_s, bytes) words (the host end took them: bytes each), a word's
         tick computed once and repeated for its bytes."""
         import numpy as np
-        from fractions import Fraction
         words = [(t, w) for t, w in words if w]
         if not words:
             return
-        tps = self.timebase.ticks_per_s
-        ks = []
-        for t, _ in words:
-            f = Fraction(t)
-            ks.append(-(-f.numerator * tps // f.denominator))
-        ticks = np.repeat(np.array(ks, dtype=np.int64), [len(w) for _, w in words])
+        at = self.timebase.ticks_at_or_after
+        ticks = np.repeat(np.array([at(t) for t, _ in words], dtype=np.int64),
+                          [len(w) for _, w in words])
         values = np.frombuffer(b"".join(w for _, w in words), dtype=np.uint8).copy()
         self._fed.setdefault(uart, []).append((ticks, values))
 

@@ -162,7 +162,7 @@ class HostView:
             if known is None:
                 if t < 0:
                     raise SerialFeedError(f"{where}: item {i}: negative time {t}")
-                ticks = -(-t.numerator * tb.ticks_per_s // t.denominator)
+                ticks = tb.ticks_at_or_after(t)
                 if ticks >= MAX_TICKS:
                     raise SerialFeedError(f"{where}: item {i}: time {float(t):g} s is beyond "
                                           f"the devices' time base (at most "
@@ -200,7 +200,7 @@ class HostView:
             raise SerialFeedError(f"{where}: item {i}: expected a time in s, got {t0!r}") from None
         if t < 0:
             raise SerialFeedError(f"{where}: item {i}: negative time {t}")
-        ticks = -(-t.numerator * tb.ticks_per_s // t.denominator)
+        ticks = tb.ticks_at_or_after(t)
         if ticks >= MAX_TICKS:
             raise SerialFeedError(f"{where}: item {i}: time {float(t):g} s is beyond the "
                                   f"devices' time base (at most {tb.max_seconds:.0f} s)")

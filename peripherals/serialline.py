@@ -558,7 +558,7 @@ class HostTransmitter:
             if not isinstance(b, int) or not 0 <= b < limit:
                 raise SerialFeedError(f"{where}: item {i}: byte {b!r} does not fit "
                                       f"{self.settings.data_bits} data bits")
-            ticks = -(-t.numerator * tb.ticks_per_s // t.denominator)    # ceil(t x T)
+            ticks = tb.ticks_at_or_after(t)
             if ticks >= MAX_TICKS:
                 raise SerialFeedError(f"{where}: item {i}: time {float(t):g} s is beyond the "
                                       f"devices' time base (at most {tb.max_seconds:.0f} s)")

@@ -223,12 +223,8 @@ class Tcm2:
             v["b_model"] = None if v["mag"] is not None else self.field.body_field(
                 np.radians(v["roll"]), np.radians(v["pitch"]), np.radians(v["yaw"]), v["f_g"],
                 noise[:, :3])
-        # what every word reads, as Python floats and per-row flags, once per block (the same
-        # values and tests as per word: elementwise)
-        b_rows = v["mag"] if v["mag"] is not None else v["b_model"]
-        v["b_list"] = b_rows.tolist()
-        v["b_finite"] = np.isfinite(b_rows).all(axis=1).tolist()
-        v["b_in_range"] = (np.abs(b_rows) <= MAG_RANGE_UT).all(axis=1).tolist()
+        # what every word reads, as Python floats, once per block (the same values)
+        v["b_list"] = (v["mag"] if v["mag"] is not None else v["b_model"]).tolist()
         for name in ("roll", "pitch", "yaw", "temp"):
             v[name + "_list"] = v[name].tolist()
         faults = s.fault != "none"
@@ -295,18 +291,12 @@ class Tcm2:
         if v["mag"] is None and tilt_from_acc:
             r = np.radians
             b = self.field.body_field(r(roll), r(pitch), r(yaw), f_g, noise[:3]).tolist()
-            finite = all(math.isfinite(x) for x in b)
         else:                                  # the block's row (the trace's or the model's)
-            b, finite = v["b_list"][j], v["b_finite"][j]
-        if not finite:
+            b = v["b_list"][j]
+        if not all(map(math.isfinite, b)):
             if self._last_b is None:
                 return b""
             b = self._last_b
-            in_range = all(abs(x) <= MAG_RANGE_UT for x in b)
-        elif b is v["b_list"][j]:
-            in_range = v["b_in_range"][j]
-        else:
-            in_range = all(abs(x) <= MAG_RANGE_UT for x in b)
         self._last_b = b
         roll_i = roll + s.tilt_bias_deg[0] + s.tilt_noise_deg * noise[3]
         pitch_i = pitch + s.tilt_bias_deg[1] + s.tilt_noise_deg * noise[4]
@@ -319,7 +309,7 @@ class Tcm2:
         err = 0
         if abs(roll_i) > TILT_RANGE_DEG or abs(pitch_i) > TILT_RANGE_DEG:
             err |= 0x002
-        if not in_range:
+        if not all(abs(x) <= MAG_RANGE_UT for x in b):
             err |= 0x004
         temp = v["temp_list"][j]
         if not math.isfinite(temp):

@@ -78,7 +78,7 @@ def _include_dir() -> str:
 INC = _include_dir()
 FRONTEND_DEFINES = {"standin.asm": {"SETTLE": 20, "BAUDDIV": 16},
                     "tick.asm": {"PERIOD": 1000, "NOPS": 10},
-                    "imu.asm": {"ESTIMATOR": 0}}      # the paper's (firmware/build.py ESTIMATORS)
+                    "imu.asm": {"ESTIMATOR": 0}}      # the paper's (firmware/constants.py ESTIMATORS)
 SMALL_SOURCES = sorted([ROOT / "firmware" / "math.asm", ROOT / "firmware" / "constants.asm",
                         *(ROOT / "examples").glob("*.asm"),
                         *(ROOT / "tests" / "frontend" / "programs").glob("*.asm")])

@@ -138,7 +138,7 @@ def compass_input(board, result, starts, n_ticks: int):
 def run_firmware(name: str, seconds: float | None = None, feeds: tuple = (),
                  observe: bool = False, observe_from: float = 0.0,
                  compass: bool | None = None, estimator: str = "paper") -> FwRun:
-    """estimator: which firmware image (firmware/build.py ESTIMATORS) and which model."""
+    """estimator: which firmware image (firmware/constants.py ESTIMATORS) and which model."""
     tr = trace(name)
     if seconds is None:
         seconds = math.floor(tr.duration * 100) / 100

@@ -84,7 +84,27 @@ static void timing_init(Timing *t, const TimingSettings *s) {
     timing_reset(t);
 }
 
+/* The pipeline jumps to cycle c (idle cycles, a wake-up) past the whole window: instead of
+ * clearing every ring (timing_window_move), clear only the cycles that can hold a slot.  Without
+ * the DMA every slot taken lies at or before the last execute end ee (an internal access ends by
+ * its instruction's ee) or, on the external bus, at or before ext_hw; nothing lies below lo.  The
+ * rings end as a full clear leaves them. */
+static __attribute__((noinline)) void timing_jump(Timing *t, int64_t c) {
+    int64_t want = (c - TL_SIZE / 2) & ~(int64_t)(TL_CHUNK - 1);
+    int64_t hi = t->ee > t->ext_hw ? t->ee : t->ext_hw;
+    if (hi > t->lo + TL_SIZE - 1) hi = t->lo + TL_SIZE - 1;
+    for (int64_t k = t->lo; k <= hi; ) {
+        size_t i = (size_t)k & (TL_SIZE - 1);
+        size_t n = (size_t)(hi - k + 1);
+        if (n > TL_SIZE - i) n = TL_SIZE - i;          /* up to the ring's end, then from 0 */
+        for (int r = 0; r < NRES; r++) memset(&t->busy[r].cnt[i], 0, n);
+        k += (int64_t)n;
+    }
+    t->lo = want;
+}
+
 static inline void timing_sync(Timing *t, int64_t c) {
+    if (c - TL_SIZE / 2 - t->lo >= TL_SIZE + TL_CHUNK && !t->dma_used) timing_jump(t, c);
     t->d_prev = c - 2; t->r_prev = c - 1; t->e_prev = c; t->ee = c;
     timing_window(t);
 }

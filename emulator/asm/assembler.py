@@ -25,7 +25,7 @@ from emulator.bus import ADDRESS_MASK
 from emulator.image import ADDRESS_SPACE_WORDS, WORD_MASK, Image, Section, Symbol, ZeroWords
 
 from .errors import ExprError, StatementError, printable
-from .expr import IDENT_RE, NONLINEAR, Value, evaluate, parse_expr
+from .expr import IDENT_RE, NONLINEAR, Value, evaluate, parse_expr, symbols_used
 from .lexer import (find_parallel_bar, parse_string_literal, split_fields, split_operands,
                     strip_comment, substitute)
 from .operand_parser import REGISTERS, parse_operand
@@ -134,6 +134,10 @@ class _Stop(Exception):
 # --------------------------------------------------------------------------------------------------
 # Evaluation environment
 # --------------------------------------------------------------------------------------------------
+def _circular(name: str) -> ExprError:
+    return ExprError(f"circular definition of symbol '{name}'")
+
+
 class _Env:
     def __init__(self, asm: "_Assembler", pass_no: int, section: str | None, offset: int):
         self.asm = asm
@@ -171,6 +175,7 @@ class _Assembler:
         self.set_cache: dict[tuple[str, int], Value] = {}
         self.set_busy: set[str] = set()
         self.set_failed: dict[str, SrcLine] = {}
+        self.set_errors: dict[str, str] = {}      # pass 2: .set symbols' messages (_settle)
         self.blocked: list[tuple[SrcLine, str, str, int, int]] = []   # .bss/.usect with blocking
         self.entry = 0
         self.total_words = 0                                 # all sections' sizes, summed
@@ -219,8 +224,13 @@ class _Assembler:
         if pass_no == 2 and name in self.set_failed:
             raise ExprError(f"symbol '{name}' has no value (see its definition at "
                             f"{self.set_failed[name].where})")
+        err = self.set_errors.get(name) if pass_no == 2 else None
+        if err is not None:
+            raise ExprError(err)
         if name in self.set_busy:
-            raise ExprError(f"circular definition of symbol '{name}'")
+            raise _circular(name)
+        if not self.set_busy:
+            self._settle(name, pass_no)
         self.set_busy.add(name)
         try:
             v = evaluate(sym.expr, _Env(self, pass_no, sym.ctx[0], sym.ctx[1]))
@@ -228,6 +238,49 @@ class _Assembler:
             self.set_busy.discard(name)
         self.set_cache[key] = v
         return v
+
+    def _settle(self, name: str, pass_no: int) -> None:
+        """Evaluate the .set symbols that `name` depends on, the deepest first and in the order
+        its evaluation looks them up, so that its own evaluation recurses one symbol deep: a chain
+        of N symbols costs N evaluations, not N times Python's recursion limit.  In pass 2 (every
+        symbol known) a symbol that does not evaluate keeps its message for those that use it, and
+        a circular definition is raised here; in pass 1 the walk stops at either and the recursive
+        evaluation reports as it always has."""
+        symbols = self.symbols
+        cache = self.set_cache
+        failed = self.set_failed
+        errors = self.set_errors
+        stack = [(name, iter(symbols_used(symbols[name].expr)))]
+        walking = {name}
+        while stack:
+            cur, deps = stack[-1]
+            deeper = None
+            for d in deps:
+                sd = symbols.get(d)
+                if pass_no == 2 and (sd is None or d in failed or d in errors):
+                    break                               # cur's evaluation stops at d
+                if sd is None or sd.kind != "set" or (d, pass_no) in cache:
+                    continue
+                if d in walking:
+                    if pass_no == 2:
+                        raise _circular(d)
+                    return
+                deeper = d
+                break
+            if deeper is not None:
+                walking.add(deeper)
+                stack.append((deeper, iter(symbols_used(symbols[deeper].expr))))
+                continue
+            stack.pop()
+            walking.discard(cur)
+            if not stack:
+                return                                  # `name` itself: the caller's
+            try:
+                self.value_of(cur, pass_no)
+            except ExprError as e:
+                if pass_no == 1:
+                    return
+                errors[cur] = str(e)
 
     def check_symbol_name(self, name: str) -> None:
         if not IDENT_RE.match(name):

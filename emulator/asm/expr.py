@@ -350,5 +350,22 @@ def _evaluate(node, env: Env) -> Value:
     return Value(r, _reloc_bin(op, a, b))
 
 
+def symbols_used(node) -> list[str]:
+    """The symbols an AST names, in the order evaluate() looks them up (left operand first)."""
+    out = []
+    todo = [node]
+    while todo:
+        n = todo.pop()
+        kind = n[0]
+        if kind == "sym":
+            out.append(n[1])
+        elif kind == "un":
+            todo.append(n[2])
+        elif kind == "bin":
+            todo.append(n[3])
+            todo.append(n[2])
+    return out
+
+
 def eval_text(text: str, env: Env) -> Value:
     return evaluate(parse_expr(text), env)

@@ -168,10 +168,56 @@ def test_expression_operator_limit():
                         f"{MAX_EXPR_OPERATORS} (MAX_EXPR_OPERATORS)"]
 
 
-def test_long_chain_of_set_symbols_is_an_error_not_a_crash():
-    src = "".join(f"a{i} .set a{i - 1}+1\n" for i in range(5000, 0, -1)) + "a0 .set 1\n"
-    r = assemble(src, "c.asm")
-    assert r.errors and any("nested too deeply" in e for e in r.errors)
+def _chain(n: int, bottom: str = "a0 .set 1\n") -> str:
+    """a{n} .set a{n-1}+1 ... a1 .set a0+1, each referring forward to the next line, then
+    `bottom`, then a word holding a{n}."""
+    return "".join(f"a{i} .set a{i - 1}+1\n" for i in range(n, 0, -1)) + bottom + f"\t.word a{n}\n"
+
+
+def test_long_chain_of_set_symbols_has_its_value():
+    # a0 = 1 and each link adds 1: a5000 = 5001 (by hand).  Before, the chain walked Python's
+    # recursion limit again for every symbol and ended as "nested too deeply" errors (6 s)
+    r = assemble(_chain(5000), "c.asm")
+    assert r.errors == []
+    assert r.image.words() == {0: 5001}
+
+
+def test_long_chain_of_set_symbols_is_linear_work():
+    # Python lines executed at two lengths a factor 5 apart: linear gives about 5 (before: the
+    # recursion limit hit from every symbol, the error at each of them)
+    work = []
+    for n in (400, 2_000):
+        def run(n=n):
+            assert assemble(_chain(n), "c.asm").errors == []
+        work.append(_line_events(run))
+    assert work[1] < 6 * work[0], work
+
+
+def test_long_chain_ending_undefined_names_the_missing_symbol_at_every_link():
+    r = assemble(_chain(3000, bottom=""), "c.asm")
+    # every .set line (3000 of them) and the .word line
+    assert r.errors[:2] == ["c.asm:1: undefined symbol 'a0'", "c.asm:2: undefined symbol 'a0'"]
+    assert len(r.errors) == 3001
+    assert r.errors[2999] == "c.asm:3000: undefined symbol 'a0'"
+
+
+def test_long_circular_chain_is_one_circular_error_and_no_values():
+    # a3000 -> a2999 -> ... -> a0 -> a3000: pass 2 checks a3000 (line 1) first and comes back to
+    # it; the others then use a symbol known to have no value
+    r = assemble(_chain(3000, bottom="a0 .set a3000\n"), "c.asm")
+    assert r.errors[0] == "c.asm:1: circular definition of symbol 'a3000'"
+    assert r.errors[1:3] == [f"c.asm:{k}: symbol 'a3000' has no value (see its definition at "
+                             f"c.asm:1)" for k in (2, 3)]
+    assert len(r.errors) == 3002
+
+
+def test_set_symbols_in_an_expression_keep_the_order_of_its_errors():
+    # the left operand's error comes first, as its evaluation reaches it first
+    r = assemble("x .set u + y\ny .set z\nz .set y\n\t.word x\n", "o.asm")
+    assert r.errors[:2] == ["o.asm:1: undefined symbol 'u'",
+                            "o.asm:2: circular definition of symbol 'y'"]
+    r = assemble("x .set y / 0 + z\ny .set 3\nz .set q\n\t.word x\n", "d.asm")
+    assert r.errors[:2] == ["d.asm:1: division by zero", "d.asm:3: undefined symbol 'q'"]
 
 
 def test_source_size_limit(tmp_path, monkeypatch):

@@ -24,20 +24,26 @@ compiled instructions of a page whose words changed).
 from __future__ import annotations
 
 import zlib
+from fractions import Fraction
+from itertools import chain
 
 #: zlib level of the compiled machine's bytes (1: about 12x smaller for 1.5 ms per snapshot)
 SNAPSHOT_COMPRESSION = 1
 #: the packages whose objects are recorded attribute by attribute
 PACKAGES = frozenset({"emulator", "peripherals", "traces", "firmware"})
 
-_ATOMIC = (int, float, complex, str, bytes, bool, type(None), range, type, frozenset)
+_ATOMIC = (int, float, complex, str, bytes, bool, type(None), range, type, frozenset, Fraction)
 _PLAIN = frozenset(_ATOMIC)
+_TUPLES = frozenset({tuple})
 
 
 def _push(stack, items) -> None:
-    """The members of a container that may hold state (a page of numbers holds none)."""
-    if not set(map(type, items)) <= _PLAIN:
-        stack.extend(items)
+    """The members of a container that may hold state (a page of numbers holds none, nor a queue
+    of tuples of numbers: a feed's (tick, time, ...) entries)."""
+    types = set(map(type, items))
+    if types <= _PLAIN or types == _TUPLES and set(map(type, chain.from_iterable(items))) <= _PLAIN:
+        return
+    stack.extend(items)
 _LIST, _DICT, _SET, _BYTES, _RNG, _BITS, _OBJ, _SLOTS = range(8)
 
 

@@ -201,7 +201,7 @@ def test_release_rows_gives_pages_back_and_values_stay(tmp_path, cache_env):
     check: /proc/self/smaps Rss of the mapping), and reading gives the same values again."""
     import mmap
     import re
-    p = _sample(tmp_path, n=200_000)
+    p = _sample(tmp_path, n=50_000)            # a column of about 100 pages
     read_trace(p)
     tr = read_trace(p)
     col = tr.columns["acc_x"]

@@ -694,12 +694,13 @@ def serial_table(result, inbound: bool = False):
 
 
 def _fmt_column(values) -> list[str]:
-    """VALUE_FORMAT of each value, "" where it is not finite."""
+    """_fmt of each value, formatted once per distinct bit pattern (a frame field takes few
+    values: a 3-hour run's 4.8 million numbers are about half a million patterns)."""
     import numpy as np
-    v = np.asarray(values, dtype=np.float64)
-    fin = np.isfinite(v).tolist()
-    f = VALUE_FORMAT.format
-    return [f(x) if ok else "" for x, ok in zip(v.tolist(), fin)]
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    bits, which = np.unique(v.view(np.int64), return_inverse=True)    # -0.0 apart from 0.0
+    table = [_fmt(x) for x in bits.view(np.float64).tolist()]
+    return list(map(table.__getitem__, which.tolist()))
 
 
 def _write_atomic(path: Path, data) -> None:

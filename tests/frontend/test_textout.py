@@ -64,3 +64,21 @@ def test_labels_part():
     assert got == want
     with pytest.raises(ValueError):
         textout.labels(names, [3])
+
+
+def test_frame_values_formatted_once_per_pattern_as_python_formats_each():
+    # frames.csv's number columns: "{:.6g}" of each value (Python's own formatting is the
+    # reference), "" where not finite; -0.0 is not 0.0 and rounding edges stay exact
+    import math
+
+    from frontend.board_run import _fmt_column
+    rng = np.random.default_rng(7)
+    v = np.concatenate([rng.normal(size=2000) * 10.0 ** rng.integers(-12, 12, 2000),
+                        [0.0, -0.0, np.nan, -np.nan, np.inf, -np.inf, 5e-324, -1e-300,
+                         123456.5, 999999.5, 0.00012345650, 1e16],
+                        np.repeat([1.5, -2.25, 0.1], 700)])
+    rng.shuffle(v)
+    want = ["{:.6g}".format(x) if math.isfinite(x) else "" for x in v.tolist()]
+    assert _fmt_column(v) == want
+    assert _fmt_column(np.array([0.0, -0.0, np.nan])) == ["0", "-0", ""]
+    assert _fmt_column(np.array([])) == []

@@ -65,6 +65,9 @@ TILT_NOISE_DEG = 0.05
 FAULTS = ("none", "bad-checksum", "stop", "garbage", "field-step")
 #: temperature reported when the trace has no temp_c column (degC, our choice)
 DEFAULT_TEMP_C = 20.0
+#: the block's plain words computed at once (Tcm2._plain_words; off: each by _word).  Not a
+#: fact of the compass: the same bytes with less work (tests/peripherals compare both ways)
+WORDS_AT_ONCE = True
 #: words made at a time (5 s at 8 Hz; our choice: per-call costs shared, few made in vain)
 WORDS_AHEAD = 40
 #: the fields of the output word in order (the manual's standard output)
@@ -228,11 +231,18 @@ class Tcm2:
         for name in ("roll", "pitch", "yaw", "temp"):
             v[name + "_list"] = v[name].tolist()
         faults = s.fault != "none"
+        plain, heading, pitch_i, roll_i, temp, err = self._plain_words(v, noise) \
+            if WORDS_AT_ONCE else ([False] * len(samples),) + (None,) * 5
+        b_list = v["b_list"]
         out = []
         latency = self._latency
         for j, sample in enumerate(samples):
             in_fault = faults and self._fault[0] <= sample < self._fault[1]
-            word = self._word(j, v, noise[j], in_fault)
+            if plain[j] and not in_fault:
+                b = self._last_b = b_list[j]
+                word = sentence(heading[j], pitch_i[j], roll_i[j], b, temp[j], err[j])
+            else:
+                word = self._word(j, v, noise[j], in_fault)
             garbage = in_fault and s.fault == "garbage"
             out.append((sample + latency, word, bool(word) and not garbage))
         return out
@@ -271,6 +281,32 @@ class Tcm2:
         v["mag"] = np.stack([self._column_at(c, x) for c in MAG_COLUMNS], axis=1) \
             if all(c in self.trace.columns for c in MAG_COLUMNS) else None
         return v
+
+    def _plain_words(self, v: dict, noise) -> tuple[list, ...]:
+        """What _word computes for the block's plain words - the tilt known, the field finite,
+        the heading's truth known or the field from the trace - for all of them at once, with the
+        same operations in the same order (elementwise numpy: the same numbers): which words are
+        plain, and their heading, pitch, roll, temperature and error bits, as lists."""
+        from traces.magfield import tilt_compensated_heading
+        s = self.spec
+        roll, pitch = v["roll"], v["pitch"]
+        b = v["mag"] if v["mag"] is not None else v["b_model"]
+        with np.errstate(invalid="ignore"):
+            plain = np.isfinite(roll) & np.isfinite(pitch) & np.all(np.isfinite(b), axis=1)
+            if v["mag"] is None:
+                plain &= np.isfinite(v["yaw"])
+            roll_i = roll + s.tilt_bias_deg[0] + s.tilt_noise_deg * noise[:, 3]
+            pitch_i = pitch + s.tilt_bias_deg[1] + s.tilt_noise_deg * noise[:, 4]
+            heading = np.degrees(tilt_compensated_heading(b, np.radians(roll_i),
+                                                          np.radians(pitch_i)))
+            if s.heading == "true":
+                heading = heading + self.declination
+            err = np.where((np.abs(roll_i) > TILT_RANGE_DEG) | (np.abs(pitch_i) > TILT_RANGE_DEG),
+                           0x002, 0) | np.where(np.any(np.abs(b) > MAG_RANGE_UT, axis=1), 0x004, 0)
+        temp = v["temp"]
+        temp = np.where(np.isfinite(temp), temp, DEFAULT_TEMP_C)
+        return (plain.tolist(), heading.tolist(), pitch_i.tolist(), roll_i.tolist(),
+                temp.tolist(), err.tolist())
 
     def _word(self, j: int, v: dict, noise, in_fault: bool) -> bytes:
         from traces.magfield import tilt_compensated_heading

@@ -242,3 +242,55 @@ def test_words_do_not_scan_whole_columns(monkeypatch):
     monkeypatch.setattr(Trace, "has", scan)
     ws, _ = words(dev.bytes_until(3.0))
     assert len(ws) == 20 and all(ws)
+
+
+def _varied_trace(mag: bool, seconds=12.0):
+    """A body rolling, pitching and turning through the tilt range's edge, with gaps in the
+    attitude truth (and in the field when it has one) and fields beyond 80 uT now and then."""
+    t = np.arange(0, seconds + 1e-9, 0.001)
+    n = len(t)
+    roll = 70.0 * np.sin(t / 1.3)
+    pitch = 55.0 * np.cos(t / 2.1)
+    yaw = (t * 40.0) % 360.0
+    for lo, hi in ((2.0, 2.6), (7.3, 7.9)):
+        roll[(t >= lo) & (t < hi)] = np.nan
+    yaw[(t >= 4.0) & (t < 4.5)] = np.nan
+    cols = {"acc_x": 1.25 * np.sin(t), "acc_y": 0.4 * np.cos(t), "acc_z": np.full(n, -2.5),
+            "gyro_x": np.full(n, 2.5), "gyro_y": np.full(n, 2.5), "gyro_z": np.full(n, 2.5),
+            "true_roll": roll, "true_pitch": pitch, "true_yaw": yaw,
+            "temp_c": np.where((t > 5.0) & (t < 5.5), np.nan, 12.0 + t)}
+    if mag:
+        mx = 30.0 + 60.0 * np.sin(t / 0.7)
+        mx[(t >= 9.0) & (t < 9.4)] = np.nan
+        cols.update(mag_x=mx, mag_y=20.0 * np.cos(t), mag_z=np.full(n, 40.0))
+    return Trace(t=t, columns=cols, meta={}, path="<varied>")
+
+
+@pytest.mark.parametrize("mag", [False, True])
+@pytest.mark.parametrize("fault", ["none", "stop", "garbage", "bad-checksum", "field-step"])
+def test_words_at_once_are_the_words_one_at_a_time(monkeypatch, mag, fault):
+    # the block's plain words computed at once (WORDS_AT_ONCE) give the same bytes at the same
+    # times as _word one by one, through gaps, faults, tilt and field beyond range
+    one_by_one = []
+    word = tcm2.Tcm2._word
+
+    def counted(self, *a):
+        one_by_one.append(1)
+        return word(self, *a)
+    monkeypatch.setattr(tcm2.Tcm2, "_word", counted)
+
+    def made(at_once):
+        monkeypatch.setattr(tcm2, "WORDS_AT_ONCE", at_once)
+        spec = tcm2.CompassSpec(fault=fault, fault_start_s=3.0, fault_end_s=6.0)
+        dev = tcm2.Tcm2(spec, _varied_trace(mag))
+        return [dev.words_until(k * 0.7) for k in range(1, 18)], dev.sentences
+    got = made(True)
+    at_once_words = len(one_by_one)
+    want = made(False)
+    assert got == want
+    ws = [w for step in want[0] for _, w in step]
+    assert len(ws) > 50
+    every = len(one_by_one) - at_once_words        # _word for every sample
+    assert every >= len(ws) and at_once_words < 0.6 * every
+    if fault == "none":     # the cases it went through: out of range, no tilt truth, no word
+        assert any(b"E002" in w for w in ws) and any(b"E004" in w for w in ws) == mag

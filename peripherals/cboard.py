@@ -15,6 +15,8 @@ peripherals/messages.py, the functions the Python devices use, so both cores rep
 from __future__ import annotations
 
 from fractions import Fraction
+from itertools import repeat
+from operator import le
 
 from emulator.cabi import RP_DEVICE
 from emulator.sched import Scheduler
@@ -97,6 +99,7 @@ class HostView:
         # (ticks, exact time, feed order, cycle, byte) pushed to C: sorted as tuples, that is by
         # tick, then exact time, then the order fed (HostTransmitter.feed's stable sort)
         self._queue: list = []
+        self._sent: list = []            # the queue as C takes it: (ticks, cycle, byte)
         self._seq = 0
         tx = pyhost.transmitter
         self._tb = tx._tb
@@ -186,8 +189,10 @@ class HostView:
                 seq = self._seq
                 continue
             ticks, t, cycle = self._time(t0, i, where)
-            new.extend([(ticks, t, seq + k, cycle, b) for k, b in enumerate(word)])
-            seq += len(word)
+            n = len(word)
+            new.extend(zip(repeat(ticks, n), repeat(t, n), range(seq, seq + n), repeat(cycle, n),
+                           word))
+            seq += n
         self._seq = seq
         self._push(new)
 
@@ -210,10 +215,21 @@ class HostView:
         """Merge `new` queue entries with what C has not sent yet and hand the queue over."""
         m = self._board.cpu.m
         consumed, n, _ = m.board_feed_next(self._i)
-        pending = self._queue[consumed:] + new
-        pending.sort()                   # (tuples: no key function per item; in order: n compares)
+        pending = self._queue[consumed:]
+        sent = self._sent[consumed:]
+        if new:
+            # in order already (the compass's words): C's queue grows by the new items only
+            # (the tuples' compares are quick: a word's bytes share their time objects)
+            ordered = (not pending or pending[-1] <= new[0]) and all(map(le, new, new[1:]))
+            pending += new
+            if ordered:
+                sent += [(tk, cy, b) for tk, _, _, cy, b in new]
+            else:
+                pending.sort()           # (tuples: no key function per item)
+                sent = [(tk, cy, b) for tk, _, _, cy, b in pending]
         self._queue = pending
-        m.board_feed(self._i, [(tk, cy, b) for tk, _, _, cy, b in pending])
+        self._sent = sent
+        m.board_feed(self._i, sent)
 
 
 class UsartView(_DeviceView):

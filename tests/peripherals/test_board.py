@@ -250,6 +250,25 @@ def test_cli_bad_inputs_exit_2_with_a_message(tmp_path, capsys, bad, message):
     assert err.startswith("error: ") and message in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("core", ["c", "python"])
+def test_words_fed_in_and_out_of_order_come_back_in_time_order(core):
+    """The host end sends fed bytes in time order however they were fed (words in order, a word
+    earlier than those queued, single bytes between): each echoed back (the echo test's
+    program) in that order.  A word's bytes go back to back: 10 bits each at 9600 bd."""
+    from emulator import ccore
+    if core == "c" and ccore.unavailable_reason() is not None:
+        pytest.skip("no compiled core")
+    image = assembled("echo.asm", BAUDDIV=16)
+    b = Board(BOARD_FILE, timing=False, core=core)
+    b.load(image)
+    b.feed_words("uart1", [(0.001, b"AB"), (0.010, b"CD")])
+    b.run(0.0005)
+    b.feed_words("uart1", [(0.005, b"xy"), (0.020, b"Z")])       # before C..D, after them
+    b.feed("uart1", [(0.015, 0x31), (0.0151, 0x32)])
+    r = b.run(0.030)
+    assert bytes(s.value for s in r.serial["uart1"]) == b"ABxyCD12Z"
+
+
 def test_uart1_rxrdy_drives_int0():
     """[interrupts] INT0 = "uart1.rxrdy": each byte from the PC interrupts the idling CPU, whose
     ISR copies it to the LEDs.  RxRDY rises T + d1 + 989.583 us after the host's start bit at T

@@ -31,13 +31,13 @@ def fixed_ns(times) -> np.ndarray:
 
     t x 10^9 in float64 is within half an ulp of the exact product (an ulp is below 2^-8 up to
     2^44 ns, 4.8 hours), so rounding it to an integer is the exact decimal rounding unless its
-    fraction lies near one half; those few (and anything past 2^44 ns) go through Python's own
-    formatting."""
+    fraction lies within half an ulp of one half; those few (within a whole ulp: a margin, and
+    anything past 2^44 ns) go through Python's own formatting."""
     t = _seconds(times)
     x = t * 1e9
     n = np.rint(x)
     frac = x - np.floor(x)
-    doubt = (np.abs(frac - 0.5) < 1 / 64) | (x >= 2.0 ** 44)
+    doubt = (np.abs(frac - 0.5) <= np.spacing(x)) | (x >= 2.0 ** 44)
     out = n.astype(np.int64)
     for i in np.flatnonzero(doubt):
         out[i] = int("{:.9f}".format(float(t[i])).replace(".", ""))

@@ -15,8 +15,20 @@ def _times():
         # products x 1e9 that land next to one half (where the fast rounding would be unsure)
         (np.arange(1, 3000) + 0.5) / 1e9,
         (np.arange(1, 3000) * 104167 + 0.5) / 1e9,
+        _near_halves(),
     ])
     return t
+
+
+def _near_halves():
+    """Seconds a few ulps either side of a half nanosecond, over 1 ns .. 3 hours: where the
+    float product x 10^9 and the exact one may round apart (fixed_ns's band)."""
+    rng = np.random.default_rng(11)
+    half = (np.floor(10.0 ** rng.uniform(0, 13.03, 4000)) + 0.5) / 1e9
+    out = [half]
+    for k in range(1, 5):
+        out += [half + k * np.spacing(half), half - k * np.spacing(half)]
+    return np.concatenate(out)
 
 
 def test_fixed_ns_matches_python_format():

@@ -87,12 +87,13 @@ def _digits(v: np.ndarray, min_width: int = 1) -> tuple[np.ndarray, np.ndarray]:
     n = v.shape[0]
     width = max(min_width, len(str(int(v.max()))) if n else 1)
     chars = np.empty((n, width), dtype=np.uint8)
-    q = v.copy()
+    q = v
     ten = np.uint64(10)
     for k in range(width - 1, -1, -1):                   # by a scalar: numpy's fast division
-        chars[:, k] = q % ten
-        q //= ten
+        q, chars[:, k] = np.divmod(q, ten)
     chars += 48
+    if width == min_width:
+        return chars, np.ones((n, width), dtype=bool)    # every cell: leading zeros included
     ndig = np.ones(n, dtype=np.int64)
     for k in range(1, width):
         ndig += v >= _P10[k]

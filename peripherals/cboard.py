@@ -146,8 +146,6 @@ class HostView:
         tick then exact time (stable), hand the queue to the compiled host end."""
         new = []
         limit = 1 << self.settings.data_bits
-        tb = self._tb
-        half_clkin = tb.clkin_hz
         seq = self._seq
         last = known = None              # a word's bytes share one time object: converted once
         for i, item in enumerate(items):
@@ -159,19 +157,12 @@ class HostView:
             except (TypeError, ValueError, ZeroDivisionError):
                 raise SerialFeedError(f"{where}: item {i}: expected (time_s, byte), got {item!r}") \
                     from None
+            if known is None:
+                known = self._ticks(t, i, where)
+                last = t0
             if not isinstance(b, int) or not 0 <= b < limit:
                 raise SerialFeedError(f"{where}: item {i}: byte {b!r} does not fit "
                                       f"{self.settings.data_bits} data bits")
-            if known is None:
-                if t < 0:
-                    raise SerialFeedError(f"{where}: item {i}: negative time {t}")
-                ticks = tb.ticks_at_or_after(t)
-                if ticks >= MAX_TICKS:
-                    raise SerialFeedError(f"{where}: item {i}: time {float(t):g} s is beyond "
-                                          f"the devices' time base (at most "
-                                          f"{tb.max_seconds:.0f} s)")
-                known = (ticks, t, t.numerator * half_clkin // (2 * t.denominator))
-                last = t0
             new.append((known[0], known[1], seq, known[2], b))
             seq += 1
         self._seq = seq
@@ -198,11 +189,16 @@ class HostView:
 
     def _time(self, t0, i: int, where: str):
         """(ticks, exact time, cycle) of an item's time, or its SerialFeedError."""
-        tb = self._tb
         try:
             t = Fraction(t0)
         except (TypeError, ValueError, ZeroDivisionError):
             raise SerialFeedError(f"{where}: item {i}: expected a time in s, got {t0!r}") from None
+        return self._ticks(t, i, where)
+
+    def _ticks(self, t: Fraction, i: int, where: str):
+        """(ticks, t, cycle) of an exact time, or the SerialFeedError of a negative one or one
+        beyond the time base."""
+        tb = self._tb
         if t < 0:
             raise SerialFeedError(f"{where}: item {i}: negative time {t}")
         ticks = tb.ticks_at_or_after(t)

@@ -555,13 +555,13 @@ class HostTransmitter:
                 raise SerialFeedError(f"{where}: item {i}: expected (time_s, byte), got {item!r}") from None
             if t < 0:
                 raise SerialFeedError(f"{where}: item {i}: negative time {t}")
-            if not isinstance(b, int) or not 0 <= b < limit:
-                raise SerialFeedError(f"{where}: item {i}: byte {b!r} does not fit "
-                                      f"{self.settings.data_bits} data bits")
             ticks = tb.ticks_at_or_after(t)
             if ticks >= MAX_TICKS:
                 raise SerialFeedError(f"{where}: item {i}: time {float(t):g} s is beyond the "
                                       f"devices' time base (at most {tb.max_seconds:.0f} s)")
+            if not isinstance(b, int) or not 0 <= b < limit:
+                raise SerialFeedError(f"{where}: item {i}: byte {b!r} does not fit "
+                                      f"{self.settings.data_bits} data bits")
             cycle = t.numerator * half_clkin // (2 * t.denominator)
             new.append((ticks, cycle, b, t))
         pending = self._queue[self._next:] + new

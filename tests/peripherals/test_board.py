@@ -282,3 +282,21 @@ def test_uart1_rxrdy_drives_int0():
     for (t, _), c in zip(sent, r.leds):
         assert 0 < c.time_s - (t + 989.583e-6) <= TICK + 1e-6
     assert r.violations == []
+
+
+@pytest.mark.parametrize("items", [
+    [(-1, 0x41)], [(0.001, 300)], [(1e30, 0x41)], [(-1, 300)], [(1e30, 300)], [("soon", 0x41)],
+    [(0.001,)], [(0.001, 0x41), (0.001, -1)], [(0.002, 0x41), (float("nan"), 0x41)]])
+def test_both_host_ends_refuse_a_bad_feed_item_with_the_same_message(items):
+    # the time's checks (a number, not negative, within the time base) come before the byte's
+    from emulator import ccore
+    from peripherals.serialline import SerialFeedError
+    if ccore.unavailable_reason() is not None:
+        pytest.skip("no compiled core")
+    said = []
+    for core in ("c", "python"):
+        b = Board(BOARD_FILE, timing=False, core=core)
+        with pytest.raises(SerialFeedError) as e:
+            b.feed("uart1", items, where="f.txt")
+        said.append(str(e.value))
+    assert said[0] == said[1] and said[0].startswith("f.txt: item ")

@@ -40,6 +40,7 @@ import gzip
 import hashlib
 import sys
 import zlib
+from itertools import repeat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -97,7 +98,11 @@ def image_id(image) -> str:
     return h.hexdigest()
 
 
-def parse(text: str, where: str) -> Golden:
+def parse(text: str, where: str, header_only: bool = False) -> Golden:
+    """The golden file's text as a Golden (GoldenError naming the line of what is wrong);
+    header_only: its '# key: value' lines only (the body is neither read nor checked)."""
+    if header_only:
+        text = text[:text.find("\nserial ") + 1 or None]
     lines = text.split("\n")
     if not lines or lines[0] != MAGIC:
         raise GoldenError(f"{where}:1: not a golden file (first line must be {MAGIC!r})")
@@ -117,12 +122,22 @@ def parse(text: str, where: str) -> Golden:
     except ValueError:
         raise GoldenError(f"{where}: '# seconds: {meta['seconds']}' is not a number") from None
     g = Golden(meta["trace"], seconds, meta.get("board", ""), meta.get("image", ""))
+    if header_only:
+        return g
 
     def expect(n, want):
         if n >= len(lines) or lines[n] != want:
             raise GoldenError(f"{where}:{n + 1}: expected {want!r}")
     expect(i, "serial t,uart,byte")
     i += 1
+    try:        # (a stray line starting "ticks" before it fails _columns: the loop reports it)
+        j = lines.index("ticks start_cycle,cycles", i)
+    except ValueError:
+        j = len(lines)
+    serial = _columns(lines[i:j], 3, (float, int, int))
+    if serial is not None and (not serial[2] or min(serial[2]) >= 0 and max(serial[2]) <= 255):
+        g.serial = list(zip(serial[0], serial[1], serial[2]))
+        i = j
     while i < len(lines) and not lines[i].startswith("ticks"):
         parts = lines[i].split(",")
         try:
@@ -138,6 +153,14 @@ def parse(text: str, where: str) -> Golden:
         i += 1
     expect(i, "ticks start_cycle,cycles")
     i += 1
+    try:
+        j = lines.index("end", i)
+    except ValueError:
+        j = len(lines)
+    ticks = _columns(lines[i:j], 2, (int, int))
+    if ticks is not None:
+        g.ticks = list(zip(ticks[0], ticks[1]))
+        i = j
     while i < len(lines) and lines[i] != "end":
         try:
             s, c = (int(x) for x in lines[i].split(","))
@@ -150,7 +173,26 @@ def parse(text: str, where: str) -> Golden:
     return g
 
 
-def read(path: Path) -> Golden:
+def _columns(rows: list[str], n: int, kinds) -> list[list] | None:
+    """The n comma-separated columns of `rows` when every row has n fields and each converts
+    with its kind (float: only checked, the text kept; int: converted), else None (parse's line
+    by line loop then says which line is wrong).  The same conversions as that loop, a column at
+    a time (a 3-minute trace's file holds a few hundred thousand lines)."""
+    if list(map(str.count, rows, repeat(","))).count(n - 1) != len(rows):
+        return None
+    fields = ",".join(rows).split(",") if rows else []
+    cols = [fields[k::n] for k in range(n)]
+    try:
+        out = []
+        for col, kind in zip(cols, kinds):
+            conv = list(map(kind, col))
+            out.append(col if kind is float else conv)
+    except ValueError:
+        return None
+    return out
+
+
+def read(path: Path, header_only: bool = False) -> Golden:
     path = Path(path)
     if not path.is_file() and path.name.endswith(SUFFIX):
         plain = path.with_name(path.name[:-len(SUFFIX)] + PLAIN_SUFFIX)
@@ -168,7 +210,7 @@ def read(path: Path) -> Golden:
                           f"record)") from None
     except (OSError, EOFError, gzip.BadGzipFile, zlib.error, UnicodeDecodeError) as e:
         raise GoldenError(f"{path}: cannot read: {e}") from None
-    return parse(text, str(path))
+    return parse(text, str(path), header_only)
 
 
 def write(path: Path, g: Golden) -> None:
@@ -408,7 +450,9 @@ def main(argv: list[str]) -> int:
                 print(f"{name}: recorded {len(g.serial)} bytes, {len(g.ticks)} ticks over "
                       f"{g.seconds:g} s -> {path}")
             return 0
-        wanted = [(name, read(golden_path(directory, name, est))) for name in names]
+        # (the headers here; each worker reads its whole file, a bad line is its error)
+        wanted = [(name, read(golden_path(directory, name, est), header_only=True))
+                  for name in names]
         for name, want in wanted:
             if seconds is not None and seconds > want.seconds:
                 raise GoldenError(f"--seconds {seconds:g}: {golden_path(directory, name, est)} "

@@ -218,3 +218,34 @@ def test_a_golden_file_past_the_size_cap_is_refused(tmp_path, monkeypatch):
     p.write_bytes(_gzip.compress(b"\0" * 100_000))
     with pytest.raises(golden.GoldenError, match="larger than 1,000 bytes"):
         golden.read(p)
+
+
+def _golden_text(serial, ticks):
+    return "\n".join([golden.MAGIC, "# trace: t", "# seconds: 1.0", "# board: b", "# image: i",
+                      "serial t,uart,byte", *serial, "ticks start_cycle,cycles", *ticks,
+                      "end"]) + "\n"
+
+
+@pytest.mark.parametrize("serial, ticks, line, what", [
+    (["0.1,1,65", "0.2,1"], [], 8, "expected 't,uart,byte'"),
+    (["0.1,1,65", "0.2,1,65,7"], [], 8, "expected 't,uart,byte'"),
+    (["0.1,1,65", "0.2,1,300"], [], 8, "(byte 0..255)"),
+    (["0.1,1,65", "soon,1,3"], [], 8, "expected 't,uart,byte'"),
+    (["0.1,1,65", "ticksX"], [], 8, "expected 'ticks start_cycle,cycles'"),
+    (["0.1,1,65"], ["10,5", "20"], 10, "expected 'start_cycle,cycles'"),
+    (["0.1,1,65"], ["10,5", "20,x"], 10, "expected 'start_cycle,cycles'"),
+])
+def test_a_bad_golden_line_is_named_whatever_the_size_of_the_file(serial, ticks, line, what):
+    # the columns are read at once when every line is right; a wrong one is still named
+    with pytest.raises(golden.GoldenError) as e:
+        golden.parse(_golden_text(serial, ticks), "g.golden")
+    assert str(e.value).startswith(f"g.golden:{line}: ") and what in str(e.value)
+
+
+def test_golden_columns_read_at_once_keep_the_time_text():
+    g = golden.parse(_golden_text(["0.100000000,1,65", "1e-3,2,0", " 2.5,1,255"],
+                                  ["10,5", "-3, 7"]), "g.golden")
+    assert g.serial == [("0.100000000", 1, 65), ("1e-3", 2, 0), (" 2.5", 1, 255)]
+    assert g.ticks == [(10, 5), (-3, 7)]
+    h = golden.parse(_golden_text(["0.1,1,65"], []), "g.golden", header_only=True)
+    assert (h.trace, h.seconds, h.board, h.image, h.serial, h.ticks) == ("t", 1.0, "b", "i", [], [])

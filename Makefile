@@ -11,7 +11,7 @@ BENCH_RUNS    ?= 3
 BENCH_PY_SECONDS ?= 3
 BENCH_DIR     ?= .bench
 
-.PHONY: run test bench firmware traces golden plot-extra navbench nav-extra clean
+.PHONY: run test bench bench-long firmware traces golden plot-extra navbench nav-extra clean
 
 # rebuilt (with the compiled core) when the package's build inputs change
 $(STAMP): pyproject.toml setup.py $(wildcard emulator/_ccore/*.c emulator/_ccore/*.h)
@@ -45,6 +45,15 @@ bench: $(STAMP) $(BENCH_DIR)/static600.csv.gz
 $(BENCH_DIR)/static600.csv.gz: $(STAMP)
 	mkdir -p $(BENCH_DIR)
 	$(PYTHON) -m traces generate static --seconds 600 -o $@
+
+# The paper's drift experiment's length end to end: a 3-hour static trace read, run and its
+# outputs written (wall time and peak memory; the trace, 190 MB, is made once: a few minutes)
+bench-long: $(STAMP) $(BENCH_DIR)/static10800.csv.gz
+	$(PYTHON) -m emulator run --wall --trace $(BENCH_DIR)/static10800.csv.gz --out $(BENCH_DIR)/out-3h
+
+$(BENCH_DIR)/static10800.csv.gz: $(STAMP)
+	mkdir -p $(BENCH_DIR)
+	$(PYTHON) -m traces generate static --seconds 10800 -o $@
 
 firmware: $(STAMP)
 	$(PYTHON) -m firmware build

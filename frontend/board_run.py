@@ -17,6 +17,9 @@ Defaults: the paper's board (peripherals/boards/imu1996.toml), the project's fir
   --budget-limit FRACTION  exit status 1 when the worst tick exceeds FRACTION of the 10 ms budget
                (default DEFAULT_BUDGET_LIMIT)
   --plot       PNG plots (frontend.plot; needs matplotlib, the `plot` extra)
+  --wall       at the end, on stderr: the command's wall time (from its arguments read: the trace
+               read, the run, the outputs written) and the process's peak memory (`make
+               bench-long`)
   --feed UART=FILE  bytes the far end of UART sends (peripherals.serialline.read_feed_file)
 
 Writes into the output folder (created if missing):
@@ -140,6 +143,9 @@ def _parser() -> argparse.ArgumentParser:
                                                      "patterns, comma-separated)")
     p.add_argument("--bench", metavar="RUNS", help="run RUNS times, print the median real-time "
                                                    "factor (emulated s per wall s)")
+    p.add_argument("--wall", action="store_true",
+                   help="print the whole command's wall time (read, run, outputs) and peak "
+                        "memory to stderr at the end (make bench-long)")
     add_core_option(p)
     return p
 
@@ -901,6 +907,7 @@ def main(argv: list[str]) -> int:
 
     from .outdir import OutputError, OutputFolder
     from .plot import PlotError
+    t_start = time.monotonic()
     args = parse_command_line(_parser(), argv, "run")
     if args is None:
         return 2
@@ -962,6 +969,11 @@ def main(argv: list[str]) -> int:
         if folder is not None:
             folder.close()
     print(text)
+    if args.wall:
+        import resource
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024   # Linux: KB
+        print(f"end to end: {time.monotonic() - t_start:.1f} s wall for {run.result.seconds:g} "
+              f"emulated s ({core} core), peak memory {peak_mb:.0f} MB", file=sys.stderr)
     return 1 if failures(run, limit) else 0
 
 

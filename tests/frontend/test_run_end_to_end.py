@@ -99,12 +99,17 @@ def test_budget_json_below_the_limit_and_no_violations(good_run):
     assert f"of 166,667 cycles (" in summary
 
 
-def test_same_inputs_same_bytes(standin, tmp_path):
+def test_same_inputs_same_bytes(standin, tmp_path, capsys):
     outs = [tmp_path / "a", tmp_path / "b"]
-    for out in outs:                    # the default (timed) run, twice from scratch
-        assert run_main(["--image", str(standin), "--seconds", "0.3", "--out", str(out)]) == 0
+    for out, more in zip(outs, ([], ["--wall"])):     # the default (timed) run, twice from scratch
+        assert run_main(["--image", str(standin), "--seconds", "0.3", "--out", str(out)]
+                        + more) == 0
     for name in OUTPUTS:
         assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
+    # --wall adds one line on stderr (make bench-long's figure) and changes no output
+    err = capsys.readouterr().err
+    assert err.count("end to end: ") == 1 and " s wall for 0.3 emulated s (" in err
+    assert "peak memory" in err
 
 
 def test_reading_the_converter_too_early_is_reported_and_exits_1(broken, tmp_path, capsys):

@@ -68,6 +68,36 @@ class Region:
         return self.start <= a <= self.end
 
 
+class CodeCache(dict):
+    """The CPU's compiled instructions by address (a dict).  A dropped entry (a write to its word,
+    `del`, `pop`, `clear`) is told to `on_drop(address or None for all)`: the Python core's
+    superblocks are made of these entries and follow them.  Writers test `a in cache` first, so
+    the hook costs nothing for a write to a word that holds no compiled instruction."""
+    __slots__ = ("on_drop",)
+
+    def __init__(self):
+        super().__init__()
+        self.on_drop = None
+
+    def __delitem__(self, a):
+        dict.__delitem__(self, a)
+        if self.on_drop is not None:
+            self.on_drop(a)
+
+    def pop(self, a, *default):
+        if a in self:
+            v = dict.pop(self, a)
+            if self.on_drop is not None:
+                self.on_drop(a)
+            return v
+        return dict.pop(self, a, *default)
+
+    def clear(self):
+        dict.clear(self)
+        if self.on_drop is not None:
+            self.on_drop(None)
+
+
 class Bus:
     """Regions, fast page tables and the slow access path."""
     #: not machine state (emulator/snapshot.py): the compiled instructions (dropped for a page
@@ -84,7 +114,7 @@ class Bus:
         self._pages: dict[int, list[int]] = {}        # page number -> storage (plain memory)
         self.rpages: list = [None] * NUM_PAGES        # hot path: readable whole pages
         self.wpages: list = [None] * NUM_PAGES        # hot path: writable whole pages
-        self.code_cache: dict = {}                    # address -> compiled handler (CPU's)
+        self.code_cache = CodeCache()                # address -> compiled handler (CPU's)
         self.warnings: list[str] = []
         self._warned_pages: set[int] = set()
         #: observer(kind, address, value, region) for every slow-path access; kind "r"/"w"
@@ -209,7 +239,8 @@ class Bus:
         self._page(p)[a & PAGE_MASK] = value & WORD_MASK
         if fresh:
             self._refresh_pages(r, p)
-        self.code_cache.pop(a, None)
+        if a in self.code_cache:
+            del self.code_cache[a]
 
     def load(self, address: int, words) -> None:
         for k, w in enumerate(words):
@@ -277,7 +308,8 @@ class Bus:
         self._page(p)[a & PAGE_MASK] = value
         if fresh:
             self._refresh_pages(r, p)
-        self.code_cache.pop(a, None)
+        if a in self.code_cache:
+            del self.code_cache[a]
 
 
 def map_flat_ram(bus: Bus, name: str = "flat RAM", wait_states: int = 0,

@@ -35,6 +35,7 @@ Settings (named; documentation silent or unclear):
 """
 from __future__ import annotations
 
+import itertools
 import re
 
 #: addresses whose compiled handlers are kept (a firmware uses about a thousand; random bytes run
@@ -48,7 +49,8 @@ from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
 from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
                   WORD_MASK, Bus, BusError)
-from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, WRITE, base_split,
+from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, RES_RAM0, RES_RAM1,
+                     WRITE, base_split,
                      INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
                   REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST, ST_C, ST_CC, ST_CE,  # noqa: F401
@@ -134,6 +136,10 @@ PAR_MPY_NZ = "zero"
 FORBIDDEN_IN_SLOT = {"br", "brd", "call", "rptb", "bcond", "dbcond", "callcond", "trapcond",
                      "reticond", "retscond", "rpts", "idle", "idle2", "swi"}
 SPECIAL_REGS = {REG_ST, REG_IE, REG_IF, REG_IOF, REG_RS, REG_RE, REG_RC}
+#: names in a handler's source that may call for attention by nature: such an instruction ends
+#: a superblock
+_ATTENTION_NAMES = frozenset({"wreg", "dly", "rpts_", "rptb_", "idle_", "reti_", "trap_", "swi_",
+                              "lopower_", "interlock_", "illegal_"})
 
 
 #: RPTS of a NOP without operand: the repeats are charged at once (CPU._rpts_nops; the instance's
@@ -144,6 +150,23 @@ RPTS_NOP_BATCH = True
 #: at once (CPU._resume; the instance's resume_after_attention).  Not a hardware fact: the same
 #: run without the way out and in (off: the loop ends; tests/emulator/test_timing_steady.py)
 RESUME_AFTER_ATTENTION = True
+#: superblocks (CPU._block): a straight-line run of instructions compiled into one function from
+#: the handlers' source, its bookkeeping (cycles, instruction count, the timed loop's steady-path
+#: placement, profile) summed.  Not a hardware fact: the same run with less work (the instance's
+#: superblocks; off: one instruction at a time; tests/emulator/test_superblocks.py runs programs
+#: both ways and compares everything).  Off by default: on the board's firmware the blocks are
+#: short (about 4.5 instructions between device accesses and calls for attention) and compiling
+#: them costs more than they save in a run of a few emulated seconds (measured: 3 s timed 1.09x
+#: off against 0.99x on, 15 s 1.12x against 1.15x); straight-line kernels gain 1.5x untimed
+SUPERBLOCKS = False
+#: instructions at most in one superblock (our choice)
+BLOCK_MAX_INSTRUCTIONS = 32
+#: a superblock is built where the loop has come this many times (our choice)
+BLOCK_HOT = 64
+#: how a superblock is made: "inline" (the handlers' source in one function, compiled per block)
+#: or "threaded" (calls of the handlers, one compiled code per shape of block)
+BLOCK_CODE = "inline"
+_MISSING = object()
 #: instruction words -> whether they are a NOP without an operand (CPU._rpts_nops)
 _PLAIN_NOP: dict[int, bool] = {}
 
@@ -206,7 +229,7 @@ class CPU:
     """See the module docstring.  `mode` is the MCBL/MP pin: "microprocessor" or "bootloader"."""
     #: not machine state (emulator/snapshot.py): the debugger's breakpoints and observers, the
     #: run loop built for them, the compiled instructions (the bus drops a changed page's)
-    _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code")
+    _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_blocks", "_blk_seen")
 
     def __init__(self, bus: Bus, sched, mode: str = "microprocessor", onchip: bool = True):
         if mode not in MODES:
@@ -221,6 +244,13 @@ class CPU:
         self.cycles = 0
         self.instructions = 0
         self.code = bus.code_cache
+        #: superblocks by (start address, last address allowed or -1); None: none starts there
+        self._blocks: dict = {}
+        self._blk_seen: dict = {}         # superblock keys not built yet -> times come there
+        self._blk_shapes: dict = {}       # threaded superblocks' code by shape
+        self.superblocks = SUPERBLOCKS
+        self.block_instructions = 0       # instructions run inside superblocks (tests, profiles)
+        bus.code_cache.on_drop = self._code_dropped
         self._lim = [0]
         self.idle = False
         self.lowpower = False
@@ -610,7 +640,8 @@ class CPU:
         return -5, -5
 
     def _fast(self, limit: int) -> None:
-        """The hot loop: straight-line code, standard branches and RPTB ends."""
+        """The hot loop: straight-line code, standard branches and RPTB ends; superblocks (see
+        SUPERBLOCKS and _block) where they may run whole before the limit."""
         r = self.r
         hc = self.code
         lim = self._lim
@@ -622,18 +653,48 @@ class CPU:
         cyc = self.cycles
         n = 0
         re_, re1 = self._block_end()
+        blocks = self._block_table(False, prof) if self.superblocks else None
+        build = self._block
+        missing = _MISSING
         try:
             while cyc < lim[0]:
-                try:
-                    h, c = hc[pc]
-                except KeyError:
-                    h, c = compile_(pc)
-                sched.now = cyc
-                npc = h()
-                cyc += c
-                n += 1
-                if prof is not None:
-                    prof[pc] = prof.get(pc, 0) + c
+                res = None
+                if blocks is not None:
+                    b = blocks.get(pc, missing)
+                    if b is missing:
+                        b = build(pc, -1, False, prof)
+                    if b is not None and b[1] <= re_ < b[2]:
+                        # a block-repeat end inside: the block cut there
+                        b = blocks.get((pc, re_), missing)
+                        if b is missing:
+                            b = build(pc, re_, False, prof)
+                    if b is not None:
+                        try:
+                            res = b[0](cyc, lim, prof)
+                        except BaseException as e_:
+                            k = self._blk_index(b, e_.__traceback__)
+                            cyc += b[3][k]
+                            n += k
+                            pc = b[4][k]
+                            raise
+                if res is not None:
+                    j, npc = res[0], res[1]
+                    self.block_instructions += j
+                    sched.now = cyc + b[3][j - 1]
+                    cyc += b[3][j]
+                    n += j
+                    pc = b[4][j - 1]
+                else:
+                    try:
+                        h, c = hc[pc]
+                    except KeyError:
+                        h, c = compile_(pc)
+                    sched.now = cyc
+                    npc = h()
+                    cyc += c
+                    n += 1
+                    if prof is not None:
+                        prof[pc] = prof.get(pc, 0) + c
                 if npc == re1 and pc == re_ or not lim[0]:
                     # the block end (RE and RM as at the loop's start); when this instruction
                     # called for attention it may have written ST/RS/RE/RC: then the live
@@ -726,120 +787,185 @@ class CPU:
         fast = self._fast_mode = model.canonical()
         steady = use_steady and model.steady_shape()
         re_, re1 = self._block_end()
+        blocks = self._block_table(True, prof) if self.superblocks and use_steady else None
+        build = self._block
+        missing = _MISSING
+        ones = itertools.repeat(1)
         try:
             while cyc < lim[0]:
-                try:
-                    h, c, u, w, slow, x = hc[pc]
-                except KeyError:
-                    h, c, u, w, slow, x = compile_(pc)
-                sched.now = cyc
-                if fast and not slow and not (u and ready[u] >= cyc):
-                    npc = h()
-                    if acc:
-                        # an access the model must time (external, or a full internal slot)
-                        model.sync(cyc)
-                        c = cost(x[0], pc, acc, npc != pc + 1)[0]
-                        acc.clear()
-                        fast = self._fast_mode = model.canonical()
-                        steady = False          # asked again after the next cost()
+                pnpc = -1
+                done = False
+                if blocks is not None and steady and not cache.enabled:
+                    # a superblock (SUPERBLOCKS, _block): its instructions in the steady shape
+                    # are placed by its prefix table, as the steady path below would one by one
+                    b = blocks.get(pc, missing)
+                    if b is missing:
+                        b = build(pc, -1, True, prof)
+                    if b is not None and b[1] <= re_ < b[2]:
+                        b = blocks.get((pc, re_), missing)
+                        if b is missing:
+                            b = build(pc, re_, True, prof)
+                    if b is not None:
+                        self._fast_mode = False
+                        err = None
+                        try:
+                            res = b[0](cyc, lim, ready, busy, acc, prof)
+                        except BaseException as e_:
+                            res = (self._blk_index(b, e_.__traceback__), 0, False)
+                            err = e_
+                        if res is not None:
+                            j, npc, failed = res
+                            if j:
+                                self.block_instructions += j
+                                t = b[3][j]
+                                c0 = cyc
+                                cyc = c0 + t[0]
+                                ext.update(zip(range(c0 - 2, c0 + t[1]), ones))
+                                model._ext_hw = c0 + t[1] - 1
+                                model._d_prev = c0 + t[1]
+                                model._r_prev = c0 + t[1] + 1
+                                model._e_prev = c0 + t[2]
+                                model._ee = cyc
+                                if t[4]:
+                                    model._fetch_after = cyc - FLUSH_REFILL
+                                for m, o in t[5]:
+                                    ready[m] = c0 + o
+                                n += j
+                                n_slow += j
+                                c_slow += t[0]
+                                s_base += t[6]
+                                s_branch += t[7]
+                                s_wait += t[8]
+                                if (s_n + j) // PRUNE_EVERY != s_n // PRUNE_EVERY:
+                                    model._prune()
+                                s_n += j
+                                fast = steady = t[9]
+                                sched.now = c0 + t[10]
+                            if err is not None:
+                                pc = b[4][j]
+                                raise err
+                            if failed:
+                                # its handler ran; placed below as the loop would have
+                                pc = b[4][j]
+                                h, c, u, w, slow, x = b[5][j]
+                                pnpc = npc
+                            else:
+                                pc = b[4][j - 1]
+                                done = True
+                if not done:
+                    if pnpc < 0:
+                        try:
+                            h, c, u, w, slow, x = hc[pc]
+                        except KeyError:
+                            h, c, u, w, slow, x = compile_(pc)
+                    sched.now = cyc
+                    if fast and not slow and not (u and ready[u] >= cyc):
+                        npc = h()
+                        if acc:
+                            # an access the model must time (external, or a full internal slot)
+                            model.sync(cyc)
+                            c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                            acc.clear()
+                            fast = self._fast_mode = model.canonical()
+                            steady = False          # asked again after the next cost()
+                            n_slow += 1
+                            c_slow += c
+                        else:
+                            if w:
+                                for m in w:
+                                    ready[m] = cyc + c + 1
+                            if c > 1:
+                                n_flush += 1
+                    else:
+                        # the model times it: a slow fetch, a register stall, a non-canonical pipeline
+                        self._fast_mode = False
+                        npc = h() if pnpc < 0 else pnpc
+                        # the steady path (the docstring); the fetch is not in acc (the order of the
+                        # accesses given to cost() does not matter but for the data among themselves)
+                        if steady and x[4] >= 0 and len(acc) < 2 and not cache.enabled:
+                            wt = model._wtab[x[4]]
+                            ds = cyc + wt - 1                       # D starts (fs + w + 1)
+                            es = ds + 2                             # E starts
+                            if u and ready[u] > ds:
+                                es = 0
+                            elif acc:
+                                a = acc[0]
+                                if a[3]:
+                                    es = 0
+                                else:
+                                    res = block_of_page[a[0] >> PAGE_BITS]
+                                    if res >= 0:
+                                        at = ds + 1 if a[1] == READ else es     # R / E
+                                        b = busy[res]
+                                        k = b.get(at, 0)
+                                        if k < capacity[res]:
+                                            b[at] = k + 1
+                                        else:
+                                            es = 0
+                        else:
+                            es = 0
+                        if es:
+                            if acc:
+                                acc.clear()
+                            base = x[2]
+                            for k in range(cyc - 2, ds):
+                                ext[k] = 1                  # the bus is free after _ext_hw
+                            model._ext_hw = ds - 1
+                            if x[3]:
+                                # a flushing instruction: as cost(), a condition found false may
+                                # leave it one unflushed cycle (untaken_branch_flushes)
+                                if npc != pc + 1 or untaken_flushes:
+                                    ee = es + base - 1
+                                    model._fetch_after = ee - FLUSH_REFILL
+                                    sb, sbr = base_split(base, True)
+                                    s_base += sb
+                                    s_branch += sbr
+                                    fast = True
+                                else:
+                                    base = 1
+                                    ee = es
+                                    s_base += 1
+                                    fast = True
+                            else:
+                                ee = es + base - 1
+                                s_base += base
+                                fast = steady = base == 1
+                            model._d_prev = ds
+                            model._r_prev = ds + 1
+                            model._e_prev = es
+                            model._ee = ee
+                            if w:
+                                for m in w:
+                                    ready[m] = ee + 1
+                            c = wt + base
+                            s_n += 1
+                            s_wait += wt
+                            if not s_n & (PRUNE_EVERY - 1):
+                                model._prune()
+                        else:
+                            fetch = x[1]
+                            if fetch is not None:
+                                acc.append(fetch)
+                            if model._ee != cyc:
+                                model.sync(cyc)
+                            if use_steady:
+                                # cost() without its lookups and causes dict (TimingModel._place lean)
+                                flush = x[3]
+                                if flush and npc == pc + 1 and not untaken_flushes:
+                                    c = place(1, False, u, x[5], acc, "", True)[0]
+                                else:
+                                    c = place(x[2], flush, u, x[5], acc, "", True)[0]
+                            else:
+                                c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                            acc.clear()
+                            fast = self._fast_mode = model.canonical()
+                            steady = use_steady and model.steady_shape()
                         n_slow += 1
                         c_slow += c
-                    else:
-                        if w:
-                            for m in w:
-                                ready[m] = cyc + c + 1
-                        if c > 1:
-                            n_flush += 1
-                else:
-                    # the model times it: a slow fetch, a register stall, a non-canonical pipeline
-                    self._fast_mode = False
-                    npc = h()
-                    # the steady path (the docstring); the fetch is not in acc (the order of the
-                    # accesses given to cost() does not matter but for the data among themselves)
-                    if steady and x[4] >= 0 and len(acc) < 2 and not cache.enabled:
-                        wt = model._wtab[x[4]]
-                        ds = cyc + wt - 1                       # D starts (fs + w + 1)
-                        es = ds + 2                             # E starts
-                        if u and ready[u] > ds:
-                            es = 0
-                        elif acc:
-                            a = acc[0]
-                            if a[3]:
-                                es = 0
-                            else:
-                                res = block_of_page[a[0] >> PAGE_BITS]
-                                if res >= 0:
-                                    at = ds + 1 if a[1] == READ else es     # R / E
-                                    b = busy[res]
-                                    k = b.get(at, 0)
-                                    if k < capacity[res]:
-                                        b[at] = k + 1
-                                    else:
-                                        es = 0
-                    else:
-                        es = 0
-                    if es:
-                        if acc:
-                            acc.clear()
-                        base = x[2]
-                        for k in range(cyc - 2, ds):
-                            ext[k] = 1                  # the bus is free after _ext_hw
-                        model._ext_hw = ds - 1
-                        if x[3]:
-                            # a flushing instruction: as cost(), a condition found false may
-                            # leave it one unflushed cycle (untaken_branch_flushes)
-                            if npc != pc + 1 or untaken_flushes:
-                                ee = es + base - 1
-                                model._fetch_after = ee - FLUSH_REFILL
-                                sb, sbr = base_split(base, True)
-                                s_base += sb
-                                s_branch += sbr
-                                fast = True
-                            else:
-                                base = 1
-                                ee = es
-                                s_base += 1
-                                fast = True
-                        else:
-                            ee = es + base - 1
-                            s_base += base
-                            fast = steady = base == 1
-                        model._d_prev = ds
-                        model._r_prev = ds + 1
-                        model._e_prev = es
-                        model._ee = ee
-                        if w:
-                            for m in w:
-                                ready[m] = ee + 1
-                        c = wt + base
-                        s_n += 1
-                        s_wait += wt
-                        if not s_n & (PRUNE_EVERY - 1):
-                            model._prune()
-                    else:
-                        fetch = x[1]
-                        if fetch is not None:
-                            acc.append(fetch)
-                        if model._ee != cyc:
-                            model.sync(cyc)
-                        if use_steady:
-                            # cost() without its lookups and causes dict (TimingModel._place lean)
-                            flush = x[3]
-                            if flush and npc == pc + 1 and not untaken_flushes:
-                                c = place(1, False, u, x[5], acc, "", True)[0]
-                            else:
-                                c = place(x[2], flush, u, x[5], acc, "", True)[0]
-                        else:
-                            c = cost(x[0], pc, acc, npc != pc + 1)[0]
-                        acc.clear()
-                        fast = self._fast_mode = model.canonical()
-                        steady = use_steady and model.steady_shape()
-                    n_slow += 1
-                    c_slow += c
-                cyc += c
-                n += 1
-                if prof is not None:
-                    prof[pc] = prof.get(pc, 0) + c
+                    cyc += c
+                    n += 1
+                    if prof is not None:
+                        prof[pc] = prof.get(pc, 0) + c
                 if npc == re1 and pc == re_ or not lim[0]:
                     # the block end (RE and RM as at the loop's start); when this instruction
                     # called for attention it may have written ST/RS/RE/RC: then the live
@@ -1025,7 +1151,8 @@ class CPU:
         if page is not None:
             # a whole page of plain writable memory, not observed: what Bus.write does there
             page[a & PAGE_MASK] = v & WORD_MASK
-            self.code.pop(a, None)
+            if a in self.code:
+                del self.code[a]
         else:
             self.bus.write(a, v)
         if ti is None:
@@ -1223,6 +1350,21 @@ class CPU:
                     rp[p] = self.bus.rpages[p]
                     wp[p] = self.bus.wpages[p]
             self._trp, self._twp = rp, wp
+        # superblocks (timed): whole pages of plain internal RAM, read or written there with the
+        # slot taken as the steady path would: (page, resource, (wait, external), capacity)
+        self._irp, self._iwp = [None] * NUM_PAGES, [None] * NUM_PAGES
+        if timed and not observed:
+            model = self._timing
+            for p in list(self.bus._pages):
+                ti = self._tpages[p]
+                res = BLOCK_OF_PAGE[p]
+                if ti is None or ti[0] is None or ti[0][1] or res not in (RES_RAM0, RES_RAM1):
+                    continue
+                cap = model._capacity[res]
+                if self.bus.rpages[p] is not None:
+                    self._irp[p] = (self.bus.rpages[p], res, ti[0], cap)
+                if self.bus.wpages[p] is not None:
+                    self._iwp[p] = (self.bus.wpages[p], res, ti[0], cap)
         return {
             "r": self.r, "hc": self.code,
             "rp": rp, "wp": wp,
@@ -1239,6 +1381,309 @@ class CPU:
             "lopower_": self._lopower, "interlock_": self._interlock, "illegal_": self._illegal,
             **{f"CT{c}": t for c, t in COND_TABLE.items()},
         }
+
+    # -- superblocks ------------------------------------------------------------------------
+    def _code_dropped(self, a) -> None:
+        """The bus dropped the compiled instruction at `a` (None: all of them): every superblock
+        goes (they are few and rebuilt where run again), and a running one ends after the
+        instruction that wrote (self-modifying code runs as written)."""
+        blocks = self._blocks
+        if any(blocks.values()):
+            for d in blocks.values():
+                d.clear()
+            self._blk_seen.clear()
+            self._attention()
+
+    def _block_table(self, timed: bool, prof) -> dict:
+        """The superblocks of one kind of loop (timed or not, profile kept or not) by start
+        address, or (start, RE) for one cut at a block-repeat end; None: none starts there."""
+        key = (timed, prof is not None)
+        d = self._blocks.get(key)
+        if d is None:
+            d = self._blocks[key] = {}
+        return d
+
+    def _block(self, pc: int, stop: int, timed: bool, prof):
+        """The superblock at (pc, stop) once the loop has come there BLOCK_HOT times (compiling
+        one costs about what a few hundred of its instructions do), else None; kept in the
+        table of its kind (_block_table)."""
+        table = self._block_table(timed, prof)
+        key = pc if stop < 0 else (pc, stop)
+        seen = self._blk_seen
+        k = seen.get(key, 0) + 1
+        if k < BLOCK_HOT:
+            seen[key] = k
+            return None
+        seen.pop(key, None)
+        b = table[key] = self._block_build(pc, stop, timed, prof)
+        return b
+
+    def _block_build(self, pc: int, stop: int, timed: bool, prof):
+        """Build the superblock starting at `pc` (see SUPERBLOCKS), ending at `stop` at the latest
+        when stop >= 0 (a block-repeat end): a tuple (function, first, last address, prefix
+        table, addresses, entries), or None when fewer than two instructions qualify.
+
+        A block is a straight-line run: it ends with a control transfer or anything that may
+        call for attention by nature (ST/IE/IF/IOF/RS/RE/RC writes, delayed branches, repeats,
+        IDLE, traps, returns), at a page boundary, before an instruction that is not compiled
+        from plain memory, and at BLOCK_MAX_INSTRUCTIONS.  Timed (CPU._timed's steady path only):
+        every fetch external with RDY wait states in the model's table, no register stall inside
+        the block (the static part; the rest is checked against `_ready` when it starts), and an
+        instruction with more than one base cycle last.  The function (`_c0` the start cycle):
+        returns None when it may not run whole (an instruction would start at or after the
+        loop's limit, the model's wait table changed, a register stall), else (j, npc, failed):
+        j instructions done (their bookkeeping is the prefix table's row j), the next PC, and
+        whether instruction j ran its handler but is not in the steady shape (its data access is
+        external, two accesses, or a full slot): the loop places it as it would have."""
+        hc = self.code
+        bus = self.bus
+        model = self._timing if timed else None
+        saved_pc = self.pc_of_current_instruction
+        items = []
+        page = pc >> PAGE_BITS
+        a = pc
+        s = 0                               # start cycle of the instruction, from the block's
+        last_write: dict = {}               # mask -> ready (relative) written inside the block
+        prechecks = []                      # (mask, relative D) for _ready before the block
+        try:
+            while len(items) < BLOCK_MAX_INSTRUCTIONS and a >> PAGE_BITS == page:
+                region = bus.region_at(a)
+                if region is None or region.device is not None:
+                    break
+                e = hc.get(a)
+                if e is None:
+                    e = self._compile(a)
+                d = e[5][0] if timed else decode(bus.peek(a), a)
+                if d.form is None:
+                    break
+                src = _generate(d)
+                body = _simplify([ln[4:] for ln in src.splitlines()[1:]])
+                rets = [i for i, ln in enumerate(body) if ln.lstrip().startswith("return")]
+                nxt = (a + 1) & ADDRESS_MASK
+                inline = len(rets) == 1 and rets[0] == len(body) - 1 and \
+                    body[-1].startswith("return ")
+                names = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", src))
+                special = bool(names & _ATTENTION_NAMES)
+                end = special or not inline or body[-1] != f"return {nxt}"
+                mem = bool(names & {"rd", "wr"})
+                # 1: sched.now for a device or helper, 2: may call for attention (a device, a
+                # helper, a plain write that drops a compiled instruction)
+                touches = (1 if mem or special else 0) | (2 if mem or special or "wp" in names
+                                                          else 0)
+                if timed:
+                    x = e[5]
+                    if x[1] is None or x[4] < 0 or \
+                            x[3] and not model.settings.untaken_branch_flushes:
+                        break
+                    wt = model._wtab[x[4]]
+                    base = x[2]
+                    ds = s + wt - 1
+                    es = ds + 2
+                    ee = es + base - 1
+                    u = e[2]
+                    if u:
+                        wv = last_write.get(u)
+                        if wv is None:
+                            prechecks.append((u, ds))
+                        elif wv > ds:
+                            break                   # a register stall: the loop's path
+                    for m in e[3]:
+                        last_write[m] = ee + 1
+                    cost = wt + base
+                    if x[3] or base > 1:
+                        end = True
+                    if mem:
+                        body = _inline_internal(body, ds, es)
+                    info = (wt, base, x[3], ds, es, ee, e[3])
+                else:
+                    cost = e[1]
+                    info = None
+                items.append((a, e, body, inline, mem, touches, cost, s, info))
+                s += cost
+                if end or a == stop:
+                    break
+                a = nxt
+        finally:
+            self.pc_of_current_instruction = saved_pc
+        if len(items) < 2:
+            return None
+        if BLOCK_CODE == "threaded":
+            return self._block_threaded(items, timed, prof is not None, prechecks)
+        return self._block_compile(items, timed, prof is not None, prechecks)
+
+    def _block_threaded(self, items, timed: bool, withprof: bool, prechecks):
+        """The superblock as calls of its instructions' handlers (BLOCK_CODE "threaded"): its
+        code depends only on the block's shape (which instructions touch devices or data, the
+        number of stall checks) and is compiled once per shape; the block's constants are the
+        closure's."""
+        L = len(items)
+        shape = (timed, withprof, len(prechecks),
+                 tuple((it[4] and timed, it[5]) for it in items))
+        code = self._blk_shapes.get(shape)
+        params = ["_model", "_WT", "_sched", "_chk", "_LAST", "_PRE"]
+        for k in range(L):
+            params += [f"h{k}", f"S{k}", f"D{k}", f"P{k}", f"C{k}"]
+        lines = []
+        if code is None:
+            out = ["def make(" + ", ".join(params) + "):"]
+            if timed:
+                out.append(" def blk(_c0, _lim, _ready, _busy, _acc, _pf):")
+                tests = ["_c0 + _LAST >= _lim[0]", "_model._wtab is not _WT"]
+                tests += [f"_ready[_PRE[{2 * i}]] > _c0 + _PRE[{2 * i + 1}]"
+                          for i in range(len(prechecks))]
+            else:
+                out.append(" def blk(_c0, _lim, _pf):")
+                tests = ["_c0 + _LAST >= _lim[0]"]
+            out.append("  if " + " or ".join(tests) + ":")
+            out.append("   return None")
+            for k, it in enumerate(items):
+                last = k == L - 1
+                mem, touches = it[4] and timed, it[5]
+                lines.append(len(out) + 1)
+                if touches & 1:
+                    out.append(f"  _sched.now = _c0 + S{k}")
+                out.append(f"  _npc = h{k}()" if last else f"  h{k}()")
+                npc = "_npc" if last else f"P{k} + 1"
+                if mem:
+                    out.append(f"  if _acc and _chk(_acc, _c0 + D{k}, _WT):")
+                    out.append(f"   return {k}, {npc}, True")
+                if withprof:
+                    out.append(f"  _pf[P{k}] = _pf.get(P{k}, 0) + C{k}")
+                if touches and not last:
+                    out.append("  if not _lim[0]:")
+                    out.append(f"   return {k + 1}, P{k} + 1, False")
+            out.append(f"  return {L}, _npc, False")
+            out.append(" return blk")
+            code = compile("\n".join(out) + "\n", "<c3x block>", "exec")
+            self._blk_shapes[shape] = code, tuple(lines)
+        else:
+            code, lines = code
+        loc: dict = {}
+        exec(code, self._ns, loc)
+        model = self._timing
+        args = [model, model._wtab if timed else None, self.sched, self._blk_check,
+                items[-1][7], tuple(v for pc_ in prechecks for v in pc_)]
+        for it in items:
+            args += [it[1][0], it[7], it[8][3] if timed else 0, it[0], it[6]]
+        fn = loc["make"](*args)
+        pre = self._block_prefix(items, timed)
+        return (fn, items[0][0], items[-1][0], pre, tuple(it[0] for it in items),
+                tuple(it[1] for it in items), tuple(lines))
+
+    def _block_compile(self, items, timed: bool, withprof: bool, prechecks):
+        """The superblock's function and prefix table (see _block)."""
+        L = len(items)
+        out = ["def make(_model, _WT, _sched, _H, _chk, _cpu, _irp, _iwp):"]
+        if timed:
+            out.append(" def blk(_c0, _lim, _ready, _busy, _acc, _pf):")
+        else:
+            out.append(" def blk(_c0, _lim, _pf):")
+        ind = "  "
+        last_start = items[-1][7]
+        tests = [f"_c0 + {last_start} >= _lim[0]"]
+        if timed:
+            tests.append("_model._wtab is not _WT")
+            for u, ds in prechecks:
+                tests.append(f"_ready[{u}] > _c0 + {ds}")
+        out.append(ind + "if " + " or ".join(tests) + ":")
+        out.append(ind + " return None")
+        handlers = []
+        lines = []                      # the first source line of each instruction
+        for k, (a, e, body, inline, mem, touches, cost, st, info) in enumerate(items):
+            last = k == L - 1
+            nxt = (a + 1) & ADDRESS_MASK
+            lines.append(len(out) + 1)
+            if touches & 1:
+                out.append(ind + f"_sched.now = _c0 + {st}")
+            if inline:
+                for ln in body[:-1]:
+                    out.append(ind + ln)
+                if last:
+                    out.append(ind + "_npc = " + body[-1][len("return "):])
+            else:
+                handlers.append(e[0])
+                out.append(ind + f"_npc = _H[{len(handlers) - 1}]()")
+            npc = "_npc" if last else str(nxt)
+            if timed and mem:
+                out.append(ind + f"if _acc and _chk(_acc, _c0 + {info[3]}, _WT):")
+                out.append(ind + f" return {k}, {npc}, True")
+            if withprof:
+                out.append(ind + f"_pf[{a}] = _pf.get({a}, 0) + {cost}")
+            if touches and not last:
+                out.append(ind + "if not _lim[0]:")
+                out.append(ind + f" return {k + 1}, {nxt}, False")
+        out.append(ind + f"return {L}, _npc, False")
+        out.append(" return blk")
+        src = "\n".join(out) + "\n"
+        pre = self._block_prefix(items, timed)
+        loc: dict = {}
+        exec(compile(src, f"<c3x block 0x{items[0][0]:06x}>", "exec"), self._ns, loc)
+        model = self._timing
+        fn = loc["make"](model, model._wtab if timed else None, self.sched, tuple(handlers),
+                         self._blk_check, self, self._irp, self._iwp)
+        return (fn, items[0][0], items[-1][0], pre, tuple(it[0] for it in items),
+                tuple(it[1] for it in items), tuple(lines))
+
+    @staticmethod
+    def _block_prefix(items, timed: bool) -> list:
+        """A superblock's prefix table: row j, the bookkeeping of its first j instructions
+        (untimed: their cycles; timed: cycles, the last one's D, E and end, whether it flushes,
+        the register windows written, the steady path's base, branch and wait cycles, whether
+        the next may take the steady path, and the last one's start)."""
+        pre = [None]
+        if timed:
+            sb = sbr = sw = 0
+            rw: dict = {}
+            for (a, e, body, inline, mem, touches, cost, st, info) in items:
+                wt, base, flush, ds, es, ee, wmasks = info
+                b1, b2 = base_split(base, True) if flush else (base, 0)
+                sb += b1
+                sbr += b2
+                sw += wt
+                for m in wmasks:
+                    rw[m] = ee + 1
+                steady_after = True if flush else base == 1
+                pre.append((ee, ds, es, ee, bool(flush), tuple(rw.items()), sb, sbr, sw,
+                            steady_after, st))
+        else:
+            pre = [0]
+            for (a, e, body, inline, mem, touches, cost, st, info) in items:
+                pre.append(st + cost)
+        return pre
+
+    def _blk_check(self, acc, ds, wtab) -> bool:
+        """A superblock's instruction made data accesses (`acc`, not ideal memory) and its D
+        stage is at `ds`: True when the steady path may not place it (the timed loop's test:
+        two accesses, an external one, a full internal slot, the wait table changed by the
+        instruction); else its slot is taken (a read at R = ds + 1, a write at E = ds + 2) and
+        `acc` emptied, as the steady path does."""
+        model = self._timing
+        if len(acc) > 1 or model._wtab is not wtab:
+            return True
+        a = acc[0]
+        if a[3]:
+            return True
+        res = BLOCK_OF_PAGE[a[0] >> PAGE_BITS]
+        if res >= 0:
+            at = ds + 1 if a[1] == READ else ds + 2
+            b = model._busy[res]
+            k = b.get(at, 0)
+            if k >= model._capacity[res]:
+                return True
+            b[at] = k + 1
+        acc.clear()
+        return False
+
+    def _blk_index(self, b, tb) -> int:
+        """The instruction of superblock `b` whose handler code raised (traceback `tb`)."""
+        while tb is not None and tb.tb_frame.f_code is not b[0].__code__:
+            tb = tb.tb_next
+        line = tb.tb_lineno if tb is not None else 0
+        k = 0
+        for i, first in enumerate(b[6]):
+            if line >= first:
+                k = i
+        return k
 
     def _circ(self, x, step):
         """Circular modify (SPRU031 6.7): index = K LSBs of ARn where 2^K > BK; the algorithm of
@@ -1302,6 +1747,100 @@ class CPU:
 # ==================================================================================================
 # Code generation: one Python function per instruction word
 # ==================================================================================================
+_RD_SITE = re.compile(r"^( *)p = rp\[(\w+) >> 10\]\n\1(\w+) = p\[\2 & 1023\] if p is not None "
+                      r"else rd\(\2, (\d+)\)$", re.M)
+_WR_SITE = re.compile(r"^( *)p = wp\[(\w+) >> 10\]\n\1if p is None:\n\1    wr\(\2, (.+), (\d+)\)\n"
+                      r"\1else:\n\1    p\[\2 & 1023\] = \3\n\1    if \2 in hc: del hc\[\2\]$", re.M)
+
+
+def _inline_internal(body: list, ds: int, es: int) -> list:
+    """A timed superblock's instruction with one data access (its source's one rd or wr site):
+    that access, when it is to plain internal RAM (CPU._irp/_iwp), done in the block with its
+    slot taken as the steady path would (a read at R = ds + 1, a write at E = ds + 2); on a full
+    slot it is recorded as _rd_t/_wr_t would, for the loop.  Other sources are left alone."""
+    text = "\n".join(body)
+    if text.count("rd(") + text.count("wr(") != 1:
+        return body
+
+    def rd(m):
+        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
+        at = f"_c0 + {ds + 1}"
+        return "\n".join(i + ln for ln in (
+            f"p = rp[{a} >> 10]",
+            "if p is not None:",
+            f"    {v} = p[{a} & 1023]",
+            "else:",
+            f"    q = _irp[{a} >> 10]",
+            "    if q is None:",
+            f"        {v} = rd({a}, {pc})",
+            "    else:",
+            f"        _cpu.pc_of_current_instruction = {pc}",
+            f"        _b = _busy[q[1]]; _n = _b.get({at}, 0)",
+            f"        if _n < q[3]: _b[{at}] = _n + 1",
+            f"        else: _acc.append(({a}, {READ!r}) + q[2])",
+            f"        {v} = q[0][{a} & 1023]"))
+
+    def wr(m):
+        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
+        at = f"_c0 + {es}"
+        return "\n".join(i + ln for ln in (
+            f"p = wp[{a} >> 10]",
+            "if p is None:",
+            f"    q = _iwp[{a} >> 10]",
+            "    if q is None:",
+            f"        wr({a}, {v}, {pc})",
+            "    else:",
+            f"        _cpu.pc_of_current_instruction = {pc}",
+            f"        q[0][{a} & 1023] = ({v}) & 0xFFFFFFFF",
+            f"        if {a} in hc: del hc[{a}]",
+            f"        _b = _busy[q[1]]; _n = _b.get({at}, 0)",
+            f"        if _n < q[3]: _b[{at}] = _n + 1",
+            f"        else: _acc.append(({a}, {WRITE!r}) + q[2])",
+            "else:",
+            f"    p[{a} & 1023] = {v}",
+            f"    if {a} in hc: del hc[{a}]"))
+    new, k1 = _RD_SITE.subn(rd, text)
+    new, k2 = _WR_SITE.subn(wr, new)
+    return new.split("\n") if k1 + k2 == 1 else body
+
+
+_TEMP = re.compile(r"[a-z]+[0-9]+")
+_LITERAL = re.compile(r"(0x[0-9a-fA-F]+|[0-9]+)")
+_SIMPLE_ASSIGN = re.compile(r"^([a-z]+[0-9]+) = ([a-z]+[0-9]+|0x[0-9a-fA-F]+|[0-9]+)$")
+
+
+def _simplify(body: list) -> list:
+    """A handler's body (its lines, the final return included) for a superblock, smaller: a
+    generated temporary assigned once, unconditionally, a literal or another such temporary is
+    replaced by it where it is read (Python folds what becomes constant), and a temporary
+    assigned once and never read is dropped with its line when it is a literal.  Exact: such a
+    temporary is never written again, and the handlers' temporaries are local to one
+    instruction."""
+    body = list(body)
+    while True:
+        assigned: dict = {}
+        for i, ln in enumerate(body):
+            for name in re.findall(r"(?:^|, |\b)([a-z]+[0-9]+)(?=(?:, [a-z]+[0-9]+)* = )", ln):
+                assigned.setdefault(name, []).append(i)
+        done = True
+        for i, ln in enumerate(body):
+            m = _SIMPLE_ASSIGN.match(ln)
+            if m is None or len(assigned.get(m.group(1), ())) != 1:
+                continue
+            name, val = m.group(1), m.group(2)
+            if _TEMP.fullmatch(val) and len(assigned.get(val, ())) != 1:
+                continue
+            pat = re.compile(rf"\b{name}\b")
+            rest = body[i + 1:]
+            body = body[:i] + [pat.sub(val if _LITERAL.fullmatch(val) is None or
+                                       not val.startswith("-") else f"({val})", r)
+                               for r in rest]
+            done = False
+            break
+        if done:
+            return body
+
+
 def _flagmask(flags: str) -> int:
     m = 0
     for ch in flags:

@@ -1,0 +1,241 @@
+"""The Python core's superblocks (emulator/cpu.py SUPERBLOCKS, CPU._block) against the same core
+one instruction at a time (CPU.superblocks off): the same programs run both ways must end every
+run step with the same registers, PC, cycles and instruction count, the same timing-model totals,
+budget log and profile (the same dict, key order included), memory and violations - and the
+blocks must actually have run.  The reference is the one-instruction path, which
+tests/emulator/test_timing*.py, test_cpu*.py and the lockstep tests check against TI's rules and
+the compiled core.  Blocks are built at their first visit here (BLOCK_HOT = 1) so that short
+programs use them."""
+import random
+
+import pytest
+
+from emulator import bench
+from emulator import cpu as cpu_mod
+from emulator.bus import RAM0_START, RAM1_START
+
+
+@pytest.fixture(autouse=True)
+def _hot_at_once(monkeypatch):
+    monkeypatch.setattr(cpu_mod, "BLOCK_HOT", 1)
+
+
+@pytest.fixture(params=["inline", "threaded"])
+def block_code(request, monkeypatch):
+    monkeypatch.setattr(cpu_mod, "BLOCK_CODE", request.param)
+    return request.param
+
+
+def _state(cpu):
+    t = cpu.timing
+    return (list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions, bool(cpu.idle),
+            dict(t.totals) if t is not None else None, t.instructions if t is not None else None,
+            list(cpu.violations), cpu.last_halt)
+
+
+def _profile_items(cpu):
+    return list(cpu.profile.items()) if cpu.profile is not None else None
+
+
+def _board(on: bool, seconds: float, timing: bool):
+    from emulator.imagefile import load_image
+    from firmware.build import build
+    from peripherals.board import Board
+    from peripherals.boardspec import DEFAULT_BOARD, load_board
+    from traces import DEFAULT_TRACE
+    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python", timing=timing)
+    board.load(load_image(str(build())))
+    board.cpu.superblocks = on
+    board.cpu.enable_budget_log()
+    steps = []
+    for k in range(1, int(seconds * 50) + 1):              # 20 ms steps
+        board.run(k * 0.02, collect=False)
+        steps.append(_state(board.cpu))
+    return board, steps
+
+
+@pytest.mark.parametrize("timing,seconds", [(True, 1.0), (False, 0.6)])
+def test_firmware_on_the_board_same_with_and_without_superblocks(timing, seconds, monkeypatch):
+    monkeypatch.setattr(cpu_mod, "BLOCK_HOT", 4)
+    on, steps_on = _board(True, seconds, timing)
+    off, steps_off = _board(False, seconds, timing)
+    assert off.cpu.block_instructions == 0
+    assert on.cpu.block_instructions > 0.5 * on.cpu.instructions
+    assert steps_on == steps_off
+    assert _profile_items(on.cpu) == _profile_items(off.cpu)
+    assert on.cpu.take_log() == off.cpu.take_log()
+    ram = range(RAM0_START, RAM0_START + 0x800)
+    assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
+    rp, ro = on.result(seconds), off.result(seconds)
+    assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0
+
+
+@pytest.mark.parametrize("kind", ["int", "float"])
+@pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
+def test_bench_kernels_same_with_and_without_superblocks(kind, timing, waits, block_code):
+    out = []
+    for on in (True, False):
+        cpu = bench.kernel(kind, 300, timing, waits, "python")
+        cpu.superblocks = on
+        cpu.enable_budget_log()
+        reason = cpu.run(2_000_000)
+        out.append((reason, _state(cpu), _profile_items(cpu), cpu.block_instructions))
+    assert out[0][:3] == out[1][:3]
+    assert out[0][0] == "idle"
+    # the integer kernel's loop is a straight run up to its DB (the float one repeats a block
+    # with RPTB: cut at its end; its two-operand reads leave the steady shape, timed); from
+    # external memory the timed blocks are the steady path's
+    if not timing or waits:
+        assert out[0][3] > (0.5 * out[0][1][3] if kind == "int" or not timing else 0)
+    assert out[1][3] == 0
+
+
+PROGRAM = """
+        .text
+        .word start
+        .word isr               ; INT0's vector (word 1, microprocessor mode)
+start:  ldi 20, rc
+        rptb e1
+        addi 1, r0
+        addi r0, r1
+        xor r1, r2
+        sti r2, *ar2++(1)
+e1:     addi 2, r3
+        ldi 9, ar1
+loop:   addi 1, r4
+        brd next
+        addi 1, r5
+        addi 1, r6
+        addi 1, r6
+        addi 1, r5
+next:   ldi *ar6, r0
+        sti r0, *ar5
+        addi 1, r1
+tgt:    addi 100, r2
+        addi 3, r4
+        ldi *ar2--(1), r3
+        mpyi r3, r4
+        db ar1, loop
+done:   idle
+        br done
+alt:    addi 1000, r2
+isr:    addi 1, r7
+        push r0
+        pop r0
+        reti
+"""
+
+
+def _program(on: bool, timing: bool, waits: int, chunk):
+    from emulator.asm import assemble
+    from emulator.run import bare_reset, build_bare, load_into
+    res = assemble(PROGRAM, "<superblocks>")
+    assert not res.errors, res.errors
+    sym = {k: v.value for k, v in res.image.symbols.items()}
+    bus, sched, cpu = build_bare(timing=timing, external=waits > 0, wait_states=waits,
+                                 core="python")
+    load_into(bus, res.image)
+    bare_reset(cpu)
+    cpu.superblocks = on
+    cpu.pc = sym["start"]
+    cpu.set_reg("ar2", RAM1_START)
+    cpu.set_reg("ar5", sym["tgt"])
+    cpu.set_reg("ar6", sym["alt"])
+    cpu.set_reg("sp", RAM0_START + 0x100)
+    cpu.set_reg("ie", 1)
+    cpu.set_reg("st", 0x2000)                             # GIE
+    cpu.enable_budget_log()
+    for c in (37, 151, 402, 777, 1201, 1733):
+        sched.at(c, cpu.request_interrupt, 0)
+    states = []
+    if chunk is None:
+        reason = cpu.run(200_000)
+    else:
+        for _ in range(1_000):
+            reason = cpu.run(chunk)
+            states.append(_state(cpu))
+            if reason is not None:
+                break
+    return cpu, reason, states
+
+
+@pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
+@pytest.mark.parametrize("chunk", [None, 5])
+def test_interrupts_rptb_delayed_branch_self_modifying_code(timing, waits, chunk, block_code):
+    """RPTB, a delayed branch, a store into a later instruction of the same straight run, INT0
+    taken six times at fixed cycles, runs of a few cycles each (a block may not run past the
+    run's end): the same both ways."""
+    on, r_on, s_on = _program(True, timing, waits, chunk)
+    off, r_off, s_off = _program(False, timing, waits, chunk)
+    assert r_on == r_off and r_on in (None, "idle")
+    assert _state(on) == _state(off)
+    assert s_on == s_off
+    assert _profile_items(on) == _profile_items(off)
+    assert on.take_log() == off.take_log()
+    assert [on.bus.peek(RAM1_START + k) for k in range(24)] == \
+        [off.bus.peek(RAM1_START + k) for k in range(24)]
+    _hand_values(on)
+    if not timing or waits:
+        assert on.block_instructions > 0
+
+
+def _hand_values(cpu):
+    """PROGRAM's registers by hand: 21 RPTB passes (RC = 20) of R0 += 1, R1 += R0, R2 ^= R1;
+    then ten loop passes (DB with AR1 = 9), each R1 += 1, R2 += 1000 (the stored ADDI 1000, not
+    the ADDI 100 it replaced), R5 += 1 and R6 += 2 (the delay slots; the ADDI after them is
+    skipped); R7: the six interrupts."""
+    r0 = r1 = r2 = 0
+    for _ in range(21):
+        r0 += 1
+        r1 += r0
+        r2 ^= r1
+    m = 0xFFFFFFFF
+    assert cpu.r[1] & m == r1 + 10
+    assert cpu.r[2] & m == r2 + 10 * 1000
+    assert cpu.r[5] & m == 10 and cpu.r[6] & m == 20
+    assert cpu.r[7] & m == 6
+
+
+@pytest.mark.parametrize("timing,waits", [(False, 0), (True, 2)])
+def test_self_modified_instruction_runs_as_written(timing, waits, block_code):
+    """The store and the instruction it replaces are in one straight run (one block): the
+    stored instruction runs from the first pass on."""
+    cpu, reason, _ = _program(True, timing, waits, None)
+    assert reason in (None, "idle")
+    assert cpu.block_instructions > 0
+    _hand_values(cpu)
+
+
+@pytest.mark.parametrize("timing", [0, 1, 2])
+def test_random_streams_same_with_and_without_superblocks(timing, block_code):
+    """The lockstep tests' random instruction streams (every form), looped, run whole."""
+    from emulator.run import bare_reset, build_bare
+    from tests.emulator.test_ccore_lockstep import CODE, pick_word
+    rng = random.Random(timing + 31)
+    ran = 0
+    for n in range(8):
+        code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
+        ends = []
+        for on in (True, False):
+            kw = dict(external=True, wait_states=3) if timing == 2 else {}
+            bus, sched, cpu = build_bare(timing=timing > 0, core="python", **kw)
+            bare_reset(cpu)
+            cpu.superblocks = on
+            for k, w in enumerate(code):
+                bus.poke(CODE + k, w)
+            r2 = random.Random(n)
+            for k in range(8):
+                cpu.set_reg(f"ar{k}", RAM0_START + r2.randrange(0x800))
+                cpu.set_reg(f"r{k}", r2.getrandbits(40))
+            cpu.set_reg("sp", RAM1_START + 0x300)
+            cpu.pc = CODE
+            cpu.enable_budget_log()
+            reason = cpu.run(1500)
+            ends.append((reason, _state(cpu), _profile_items(cpu), cpu.take_log(),
+                         [bus.peek(RAM0_START + k) for k in range(0, 0x800, 7)]))
+            if on:
+                ran += cpu.block_instructions
+        assert ends[0] == ends[1], n
+    # timed from ideal memory the loop charges instructions itself: blocks are the steady
+    # path's (external fetches) only
+    assert ran > 0 if timing != 1 else ran == 0

@@ -1394,6 +1394,13 @@ class CPU:
             self._blk_seen.clear()
             self._attention()
 
+    def _snapshot_restored(self, changed) -> None:
+        """emulator/snapshot.py put the machine back: superblocks hold what they read at build
+        time (the wait table's values, the pages), so they go and are built again."""
+        for d in self._blocks.values():
+            d.clear()
+        self._blk_seen.clear()
+
     def _block_table(self, timed: bool, prof) -> dict:
         """The superblocks of one kind of loop (timed or not, profile kept or not) by start
         address, or (start, RE) for one cut at a block-repeat end; None: none starts there."""

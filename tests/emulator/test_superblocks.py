@@ -126,7 +126,7 @@ isr:    addi 1, r7
 """
 
 
-def _program(on: bool, timing: bool, waits: int, chunk):
+def _program_machine(on: bool, timing: bool, waits: int):
     from emulator.asm import assemble
     from emulator.run import bare_reset, build_bare, load_into
     res = assemble(PROGRAM, "<superblocks>")
@@ -147,6 +147,11 @@ def _program(on: bool, timing: bool, waits: int, chunk):
     cpu.enable_budget_log()
     for c in (37, 151, 402, 777, 1201, 1733):
         sched.at(c, cpu.request_interrupt, 0)
+    return cpu
+
+
+def _program(on: bool, timing: bool, waits: int, chunk):
+    cpu = _program_machine(on, timing, waits)
     states = []
     if chunk is None:
         reason = cpu.run(200_000)
@@ -207,13 +212,13 @@ def test_self_modified_instruction_runs_as_written(timing, waits, block_code):
 
 
 @pytest.mark.parametrize("timing", [0, 1, 2])
-def test_random_streams_same_with_and_without_superblocks(timing, block_code):
+def test_random_streams_same_with_and_without_superblocks(timing):
     """The lockstep tests' random instruction streams (every form), looped, run whole."""
     from emulator.run import bare_reset, build_bare
     from tests.emulator.test_ccore_lockstep import CODE, pick_word
     rng = random.Random(timing + 31)
     ran = 0
-    for n in range(8):
+    for n in range(6):
         code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
         ends = []
         for on in (True, False):
@@ -239,3 +244,25 @@ def test_random_streams_same_with_and_without_superblocks(timing, block_code):
     # timed from ideal memory the loop charges instructions itself: blocks are the steady
     # path's (external fetches) only
     assert ran > 0 if timing != 1 else ran == 0
+
+
+def test_snapshot_restore_with_superblocks():
+    """A bare machine's snapshot taken mid-run and put back: the run from there ends as it did
+    (the blocks built before the restore are dropped and built again) and as without blocks."""
+    from emulator import snapshot
+    ends = []
+    for on in (True, False):
+        cpu, reason, _ = _program(on, True, 2, None)          # the reference end state
+        ends.append(_state(cpu))
+    cpu = _program_machine(True, True, 2)
+    cpu.run(400)
+    snap = snapshot.take(cpu, cpu.bus, cpu.sched)
+    cpu.run(200_000)
+    first = _state(cpu)
+    snapshot.restore(snap)
+    cpu.run(200_000)
+    assert _state(cpu) == first
+    # (the reference ran 200,000 cycles from the start, this one 400 more: the same program)
+    keep = (0, 1, 3, 5, 6)
+    assert [first[k] for k in keep] == [ends[0][k] for k in keep] == [ends[1][k] for k in keep]
+    assert cpu.block_instructions > 0

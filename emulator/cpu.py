@@ -877,11 +877,13 @@ class CPU:
                             if c > 1:
                                 n_flush += 1
                     else:
-                        # the model times it: a slow fetch, a register stall, a non-canonical pipeline
+                        # the model times it: a slow fetch, a register stall, a non-canonical
+                        # pipeline
                         self._fast_mode = False
                         npc = h() if pnpc < 0 else pnpc
-                        # the steady path (the docstring); the fetch is not in acc (the order of the
-                        # accesses given to cost() does not matter but for the data among themselves)
+                        # the steady path (the docstring); the fetch is not in acc (the order of
+                        # the accesses given to cost() does not matter but for the data among
+                        # themselves)
                         if steady and x[4] >= 0 and len(acc) < 2 and not cache.enabled:
                             wt = model._wtab[x[4]]
                             ds = cyc + wt - 1                       # D starts (fs + w + 1)
@@ -949,7 +951,8 @@ class CPU:
                             if model._ee != cyc:
                                 model.sync(cyc)
                             if use_steady:
-                                # cost() without its lookups and causes dict (TimingModel._place lean)
+                                # cost() without its lookups and causes dict (TimingModel._place
+                                # lean)
                                 flush = x[3]
                                 if flush and npc == pc + 1 and not untaken_flushes:
                                     c = place(1, False, u, x[5], acc, "", True)[0]

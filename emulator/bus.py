@@ -114,7 +114,8 @@ class Bus:
         self._pages: dict[int, list[int]] = {}        # page number -> storage (plain memory)
         self.rpages: list = [None] * NUM_PAGES        # hot path: readable whole pages
         self.wpages: list = [None] * NUM_PAGES        # hot path: writable whole pages
-        self.code_cache = CodeCache()                # address -> compiled handler (CPU's)
+        #: address -> compiled handler (the CPU's; a CodeCache while it runs superblocks)
+        self.code_cache: dict = {}
         self.warnings: list[str] = []
         self._warned_pages: set[int] = set()
         #: observer(kind, address, value, region) for every slow-path access; kind "r"/"w"

@@ -48,7 +48,7 @@ from .decode import Decoded, ShortFloat, Target, decode
 from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
 from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
-                  WORD_MASK, Bus, BusError)
+                  WORD_MASK, Bus, BusError, CodeCache)
 from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, RES_RAM0, RES_RAM1,
                      WRITE, base_split,
                      INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
@@ -163,9 +163,6 @@ SUPERBLOCKS = False
 BLOCK_MAX_INSTRUCTIONS = 32
 #: a superblock is built where the loop has come this many times (our choice)
 BLOCK_HOT = 64
-#: how a superblock is made: "inline" (the handlers' source in one function, compiled per block)
-#: or "threaded" (calls of the handlers, one compiled code per shape of block)
-BLOCK_CODE = "inline"
 _MISSING = object()
 #: instruction words -> whether they are a NOP without an operand (CPU._rpts_nops)
 _PLAIN_NOP: dict[int, bool] = {}
@@ -229,7 +226,8 @@ class CPU:
     """See the module docstring.  `mode` is the MCBL/MP pin: "microprocessor" or "bootloader"."""
     #: not machine state (emulator/snapshot.py): the debugger's breakpoints and observers, the
     #: run loop built for them, the compiled instructions (the bus drops a changed page's)
-    _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_blocks", "_blk_seen")
+    _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_blocks", "_blk_seen",
+                      "_superblocks")
 
     def __init__(self, bus: Bus, sched, mode: str = "microprocessor", onchip: bool = True):
         if mode not in MODES:
@@ -247,10 +245,8 @@ class CPU:
         #: superblocks by (start address, last address allowed or -1); None: none starts there
         self._blocks: dict = {}
         self._blk_seen: dict = {}         # superblock keys not built yet -> times come there
-        self._blk_shapes: dict = {}       # threaded superblocks' code by shape
-        self.superblocks = SUPERBLOCKS
+        self._superblocks = False
         self.block_instructions = 0       # instructions run inside superblocks (tests, profiles)
-        bus.code_cache.on_drop = self._code_dropped
         self._lim = [0]
         self.idle = False
         self.lowpower = False
@@ -291,6 +287,7 @@ class CPU:
         bus.pc_source = lambda: self.pc_of_current_instruction
         self._ns = self._namespace(observed=False)
         self._code_objs: dict[str, object] = {}
+        self.superblocks = SUPERBLOCKS
         self.periph = None
         if onchip:
             from . import onchip as _onchip
@@ -320,6 +317,33 @@ class CPU:
             self.periph.reset()
         if self._timing is not None:
             self._timing_reset()
+        self._attention()
+
+    # -- superblocks ------------------------------------------------------------------------
+    @property
+    def superblocks(self) -> bool:
+        """Whether the hot loops build and run superblocks (SUPERBLOCKS)."""
+        return self._superblocks
+
+    @superblocks.setter
+    def superblocks(self, on: bool) -> None:
+        """On: the compiled instructions are kept in a bus.CodeCache, which tells the CPU when
+        one is dropped (blocks follow); off: a plain dict (its lookups are faster)."""
+        on = bool(on)
+        if on == self._superblocks:
+            return
+        self._superblocks = on
+        old = self.bus.code_cache
+        new = CodeCache() if on else {}
+        if on:
+            new.on_drop = self._code_dropped
+        elif isinstance(old, CodeCache):
+            old.on_drop = None
+        self.bus.code_cache = self.code = new
+        for d in self._blocks.values():
+            d.clear()
+        self._blk_seen.clear()
+        self._ns = self._namespace(observed=bool(self._observers))
         self._attention()
 
     # -- the timing model ---------------------------------------------------------------------
@@ -1517,68 +1541,7 @@ class CPU:
             self.pc_of_current_instruction = saved_pc
         if len(items) < 2:
             return None
-        if BLOCK_CODE == "threaded":
-            return self._block_threaded(items, timed, prof is not None, prechecks)
         return self._block_compile(items, timed, prof is not None, prechecks)
-
-    def _block_threaded(self, items, timed: bool, withprof: bool, prechecks):
-        """The superblock as calls of its instructions' handlers (BLOCK_CODE "threaded"): its
-        code depends only on the block's shape (which instructions touch devices or data, the
-        number of stall checks) and is compiled once per shape; the block's constants are the
-        closure's."""
-        L = len(items)
-        shape = (timed, withprof, len(prechecks),
-                 tuple((it[4] and timed, it[5]) for it in items))
-        code = self._blk_shapes.get(shape)
-        params = ["_model", "_WT", "_sched", "_chk", "_LAST", "_PRE"]
-        for k in range(L):
-            params += [f"h{k}", f"S{k}", f"D{k}", f"P{k}", f"C{k}"]
-        lines = []
-        if code is None:
-            out = ["def make(" + ", ".join(params) + "):"]
-            if timed:
-                out.append(" def blk(_c0, _lim, _ready, _busy, _acc, _pf):")
-                tests = ["_c0 + _LAST >= _lim[0]", "_model._wtab is not _WT"]
-                tests += [f"_ready[_PRE[{2 * i}]] > _c0 + _PRE[{2 * i + 1}]"
-                          for i in range(len(prechecks))]
-            else:
-                out.append(" def blk(_c0, _lim, _pf):")
-                tests = ["_c0 + _LAST >= _lim[0]"]
-            out.append("  if " + " or ".join(tests) + ":")
-            out.append("   return None")
-            for k, it in enumerate(items):
-                last = k == L - 1
-                mem, touches = it[4] and timed, it[5]
-                lines.append(len(out) + 1)
-                if touches & 1:
-                    out.append(f"  _sched.now = _c0 + S{k}")
-                out.append(f"  _npc = h{k}()" if last else f"  h{k}()")
-                npc = "_npc" if last else f"P{k} + 1"
-                if mem:
-                    out.append(f"  if _acc and _chk(_acc, _c0 + D{k}, _WT):")
-                    out.append(f"   return {k}, {npc}, True")
-                if withprof:
-                    out.append(f"  _pf[P{k}] = _pf.get(P{k}, 0) + C{k}")
-                if touches and not last:
-                    out.append("  if not _lim[0]:")
-                    out.append(f"   return {k + 1}, P{k} + 1, False")
-            out.append(f"  return {L}, _npc, False")
-            out.append(" return blk")
-            code = compile("\n".join(out) + "\n", "<c3x block>", "exec")
-            self._blk_shapes[shape] = code, tuple(lines)
-        else:
-            code, lines = code
-        loc: dict = {}
-        exec(code, self._ns, loc)
-        model = self._timing
-        args = [model, model._wtab if timed else None, self.sched, self._blk_check,
-                items[-1][7], tuple(v for pc_ in prechecks for v in pc_)]
-        for it in items:
-            args += [it[1][0], it[7], it[8][3] if timed else 0, it[0], it[6]]
-        fn = loc["make"](*args)
-        pre = self._block_prefix(items, timed)
-        return (fn, items[0][0], items[-1][0], pre, tuple(it[0] for it in items),
-                tuple(it[1] for it in items), tuple(lines))
 
     def _block_compile(self, items, timed: bool, withprof: bool, prechecks):
         """The superblock's function and prefix table (see _block)."""

@@ -20,12 +20,6 @@ def _hot_at_once(monkeypatch):
     monkeypatch.setattr(cpu_mod, "BLOCK_HOT", 1)
 
 
-@pytest.fixture(params=["inline", "threaded"])
-def block_code(request, monkeypatch):
-    monkeypatch.setattr(cpu_mod, "BLOCK_CODE", request.param)
-    return request.param
-
-
 def _state(cpu):
     t = cpu.timing
     return (list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions, bool(cpu.idle),
@@ -72,7 +66,7 @@ def test_firmware_on_the_board_same_with_and_without_superblocks(timing, seconds
 
 @pytest.mark.parametrize("kind", ["int", "float"])
 @pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
-def test_bench_kernels_same_with_and_without_superblocks(kind, timing, waits, block_code):
+def test_bench_kernels_same_with_and_without_superblocks(kind, timing, waits):
     out = []
     for on in (True, False):
         cpu = bench.kernel(kind, 300, timing, waits, "python")
@@ -166,7 +160,7 @@ def _program(on: bool, timing: bool, waits: int, chunk):
 
 @pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
 @pytest.mark.parametrize("chunk", [None, 5])
-def test_interrupts_rptb_delayed_branch_self_modifying_code(timing, waits, chunk, block_code):
+def test_interrupts_rptb_delayed_branch_self_modifying_code(timing, waits, chunk):
     """RPTB, a delayed branch, a store into a later instruction of the same straight run, INT0
     taken six times at fixed cycles, runs of a few cycles each (a block may not run past the
     run's end): the same both ways."""
@@ -202,7 +196,7 @@ def _hand_values(cpu):
 
 
 @pytest.mark.parametrize("timing,waits", [(False, 0), (True, 2)])
-def test_self_modified_instruction_runs_as_written(timing, waits, block_code):
+def test_self_modified_instruction_runs_as_written(timing, waits):
     """The store and the instruction it replaces are in one straight run (one block): the
     stored instruction runs from the first pass on."""
     cpu, reason, _ = _program(True, timing, waits, None)

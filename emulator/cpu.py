@@ -161,6 +161,9 @@ RESUME_AFTER_ATTENTION = True
 SUPERBLOCKS = False
 #: instructions at most in one superblock (our choice)
 BLOCK_MAX_INSTRUCTIONS = 32
+#: shorter straight runs are left to the loop (a block's call and bookkeeping cost about what
+#: the loop spends on a few instructions; our choice)
+BLOCK_MIN_INSTRUCTIONS = 2
 #: a superblock is built where the loop has come this many times (our choice)
 BLOCK_HOT = 64
 _MISSING = object()
@@ -776,7 +779,10 @@ class CPU:
         with `_place`'s own arithmetic for that case: the fetch takes the bus at fs = cyc - 2 for
         1 + w cycles (w its wait states), D starts at fs + w + 1, R (a read) at fs + w + 2, E (a
         write) at cyc + w + 1 and lasts the base cycles: cost w + base, w of it "wait".  A
-        one-cycle or flushing instruction leaves the shape again (`steady`); anything else goes
+        one-cycle or flushing instruction leaves the shape again (`steady`).  One external read
+        (a device) of a non-flushing instruction in that shape takes the bus at R = fs + w + 2
+        for 1 + r cycles (the bus is free after the fetch), E follows it: cost w + r + base, w + r
+        of it "wait", and the model says whether the shape holds after it.  Anything else goes
         to `cost` and the model says whether the shape holds (TimingModel.steady_shape).  The
         totals of these instructions are added at the end (they are sums)."""
         r = self.r
@@ -908,6 +914,7 @@ class CPU:
                         # the steady path (the docstring); the fetch is not in acc (the order of
                         # the accesses given to cost() does not matter but for the data among
                         # themselves)
+                        xr = None
                         if steady and x[4] >= 0 and len(acc) < 2 and not cache.enabled:
                             wt = model._wtab[x[4]]
                             ds = cyc + wt - 1                       # D starts (fs + w + 1)
@@ -918,6 +925,8 @@ class CPU:
                                 a = acc[0]
                                 if a[3]:
                                     es = 0
+                                    if a[1] == READ and not x[3] and a[2] < len(model._wtab):
+                                        xr = a          # an external read: placed below
                                 else:
                                     res = block_of_page[a[0] >> PAGE_BITS]
                                     if res >= 0:
@@ -968,6 +977,38 @@ class CPU:
                             s_wait += wt
                             if not s_n & (PRUNE_EVERY - 1):
                                 model._prune()
+                        elif xr is not None:
+                            # one external read (a device): _place's arithmetic for it on the
+                            # free bus: the fetch as above, the read at R = ds + 1 for 1 + r
+                            # cycles (r its wait states), E after it; cost w + r + base, w + r
+                            # of it "wait"; the pipeline leaves the steady shape (the next
+                            # fetch waits for the bus)
+                            acc.clear()
+                            wr_ = model._wtab[xr[2]]
+                            for k in range(cyc - 2, ds):
+                                ext[k] = 1
+                            rs = ds + 1
+                            r_end = rs + wr_
+                            for k in range(rs, r_end + 1):
+                                ext[k] = 1
+                            model._ext_hw = model._last_ext_read_end = r_end
+                            base = x[2]
+                            ee = r_end + base
+                            model._d_prev = ds
+                            model._r_prev = rs
+                            model._e_prev = r_end + 1
+                            model._ee = ee
+                            if w:
+                                for m in w:
+                                    ready[m] = ee + 1
+                            c = ee - cyc
+                            s_n += 1
+                            s_base += base
+                            s_wait += wt + wr_
+                            if not s_n & (PRUNE_EVERY - 1):
+                                model._prune()
+                            fast = self._fast_mode = model.canonical()
+                            steady = model.steady_shape()
                         else:
                             fetch = x[1]
                             if fetch is not None:
@@ -1539,7 +1580,7 @@ class CPU:
                 a = nxt
         finally:
             self.pc_of_current_instruction = saved_pc
-        if len(items) < 2:
+        if len(items) < BLOCK_MIN_INSTRUCTIONS:
             return None
         return self._block_compile(items, timed, prof is not None, prechecks)
 

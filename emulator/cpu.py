@@ -156,8 +156,9 @@ RESUME_AFTER_ATTENTION = True
 #: superblocks; off: one instruction at a time; tests/emulator/test_superblocks.py runs programs
 #: both ways and compares everything).  Off by default: on the board's firmware the blocks are
 #: short (about 4.5 instructions between device accesses and calls for attention) and compiling
-#: them costs more than they save in a run of a few emulated seconds (measured: 3 s timed 1.09x
-#: off against 0.99x on, 15 s 1.12x against 1.15x); straight-line kernels gain 1.5x untimed
+#: them costs more than they save in a run of a few emulated seconds (measured at load 4-5, 3 s
+#: of the robot trace: timed 1.24-1.32x real time off against 1.10-1.18x on, untimed 3.0x against
+#: 2.4x; 15 s timed 1.12x against 1.15x); the bench's integer kernel runs 1.4x faster untimed
 SUPERBLOCKS = False
 #: instructions at most in one superblock (our choice)
 BLOCK_MAX_INSTRUCTIONS = 32

@@ -5,7 +5,8 @@ from emulator.bench import main
 
 
 def test_bench_prints_the_host_reference_and_each_kernel(capsys):
-    assert main(["--runs", "1", "--iterations", "60", "--timing", "both"]) == 0
+    # (enough iterations that a loaded machine's Python core still prints a rate above 0.00)
+    assert main(["--runs", "1", "--iterations", "2000", "--timing", "both"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert re.fullmatch(r"host reference: sum\(range\(10,000,000\)\) in \d+ ms .*", out[0])
     kernels = [line for line in out if "M instructions/s" in line]

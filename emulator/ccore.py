@@ -167,9 +167,14 @@ def _opnd(op) -> tuple:
 
 #: the predecoder's answers, kept for the process: a pure function of (pc, word, setting), so a
 #: second machine (the next run of a batch, a --bench run, a debugger's replay) does not decode
-#: the firmware again; at most this many (then started afresh; our choice: a few MB)
+#: the firmware again; at most this many (then started afresh; our choice: a few MB).  A word
+#: whose form has no PC-relative field (emulator.decode: only a "rel16" field reads the address)
+#: decodes the same at every address, so its answer is kept once under (word, setting): the
+#: firmware's 1,226 first-run addresses hold 721 words
 PREDECODED_KEPT = 1 << 16
 _PREDECODED: dict = {}
+_PC_RELATIVE_FORMS = frozenset(id(f) for f in isa.FORMS
+                               if any(fl.kind == "rel16" for fl in f.fields))
 
 
 class Predecoder:
@@ -183,16 +188,25 @@ class Predecoder:
 
     def __call__(self, pc: int, word: int):
         self.count += 1
-        key = (pc, word, self.dbcond_ar_in_decode)
-        got = _PREDECODED.get(key)
+        setting = self.dbcond_ar_in_decode
+        got = _PREDECODED.get((word, setting))
         if got is None:
-            if len(_PREDECODED) >= PREDECODED_KEPT:
-                _PREDECODED.clear()
-            got = _PREDECODED[key] = self._predecode(pc, word)
+            key = (pc, word, setting)
+            got = _PREDECODED.get(key)
+            if got is None:
+                if len(_PREDECODED) >= PREDECODED_KEPT:
+                    _PREDECODED.clear()
+                d = decode(word, pc)
+                if d.form is None or id(d.form) not in _PC_RELATIVE_FORMS:
+                    key = (word, setting)
+                got = _PREDECODED[key] = self._answer(d, word)
         return got
 
     def _predecode(self, pc: int, word: int):
-        d = decode(word, pc)
+        """The answer for `word` at `pc`, computed afresh (no cache)."""
+        return self._answer(decode(word, pc), word)
+
+    def _answer(self, d, word: int):
         f = d.form
         if f is None:
             return (_ILLEGAL_HANDLER, 1, 0, OPF_ILLEGAL, 0, 0, 1, ())

@@ -106,6 +106,9 @@ typedef struct {
     int64_t ext_hw;           /* the last external-bus slot ever taken */
     int steady;               /* timing_steady's shape holds and nothing is taken on the external
                                  bus from the next fetch on (ext_hw < ee - 2) */
+    int place_one;            /* timing_place_one on (1, the default) or off (set_flag
+                                 "place_one": the tests' comparison with the general loops) */
+    int64_t place_one_taken;  /* instructions it placed */
 } Timing;
 
 /* ---- scheduler -------------------------------------------------------------------------- */

@@ -81,6 +81,7 @@ static void timing_init(Timing *t, const TimingSettings *s) {
     t->sww = -1; t->wtcnt = 0;
     for (int i = 0; i < 32; i++) t->wtab[i] = i;
     t->min_lookback = 0;
+    t->place_one = 1;
     timing_reset(t);
 }
 
@@ -452,6 +453,101 @@ static inline __attribute__((always_inline)) int64_t timing_steady(
     return w + base;
 }
 
+/* timing_place_fx's rest for at most one data access `x` (NULL: none), the firmware's device
+ * reads and writes and the instructions after them: the same arithmetic as its loops (which
+ * handle up to three) written out for one, without the per-access arrays.  The fetch's w + 1
+ * slots were found free from f0; -1 before changing anything when a shape is not covered.
+ * Timing.place_one 0 turns it off (timing_place_fx's loops then do the work). */
+static inline __attribute__((always_inline)) int64_t timing_place_one(
+        Timing *t, int base, int flush, int uses, int writes, int w, int64_t fs, int64_t f0,
+        const Access *x) {
+    int64_t f_end = f0 + w;
+    int64_t waits = w;
+    int64_t d_start, reg_stall;
+    int64_t r_start = stage_starts(t, f_end, uses, &d_start, &reg_stall);
+    int64_t r_end = r_start;
+    int r = RES_NONE;                  /* an internal access: its block and cycle */
+    int64_t at = 0;
+    int xn = 0, xextra = 0;            /* an external one: its slots from xs, +1 slot */
+    int64_t xs = -1, x_end = 0;
+    int64_t e_start, ee;
+    if (x && x->kind == ACC_READ) {
+        if (x->external) {
+            int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
+            if (EXT_READ_CYCLES + wr > 8) return -1;
+            xn = EXT_READ_CYCLES + wr;
+            xs = ext_fit(t, r_start, xn);
+            if (xs < 0) return -1;
+            x_end = xs + wr;
+            waits += wr;
+            if (x_end > r_end) r_end = x_end;
+        } else {
+            r = block_of(x->addr);
+            at = r_start;
+            if (r >= 0 && tl_count(&t->busy[r], r_start) + 1 > t->capacity[r]) return -1;
+        }
+        e_start = r_end + 1 > t->ee + 1 ? r_end + 1 : t->ee + 1;
+        ee = e_start + base - 1;
+    } else {
+        e_start = r_end + 1 > t->ee + 1 ? r_end + 1 : t->ee + 1;
+        ee = e_start + base - 1;
+        if (x) {                       /* a write */
+            int64_t end;
+            if (x->external) {
+                int ww = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
+                if (EXT_WRITE_CYCLES + ww + 1 > 8) return -1;
+                xn = EXT_WRITE_CYCLES + ww;
+                xs = ext_fit(t, e_start, xn);
+                if (xs < 0) return -1;
+                int64_t dur = EXT_WRITE_CYCLES + ww;
+                if (xs == t->last_ext_read_end + 1) {
+                    /* SPRU031 9 (timing_place): a write right after a read takes three cycles */
+                    xextra = 1;
+                    dur = EXT_WRITE_AFTER_READ_CYCLES + ww;
+                }
+                waits += ww;
+                end = xs + dur - (t->s.posted_write_tail ? 2 : 1);
+            } else {
+                r = block_of(x->addr);
+                at = e_start;
+                end = e_start;
+                if (r >= 0 && tl_count(&t->busy[r], e_start) + 1 > t->capacity[r]) return -1;
+            }
+            if (end > ee) ee = end;
+        }
+    }
+    /* commit: what timing_place would take and set */
+    if (fs - t->ee < t->min_lookback) t->min_lookback = fs - t->ee;
+    t->dma_delay = 0;
+    t->last_cache = 0;
+    ext_take(t, f0, w + 1);
+    if (r >= 0) tl_add(&t->busy[r], at);
+    if (xs >= 0) {
+        ext_take(t, xs, xn);
+        if (xextra) {
+            tl_add(&t->busy[RES_EXT], xs + xn);
+            if (xs + xn > t->ext_hw) t->ext_hw = xs + xn;
+        }
+        if (x->kind == ACC_READ) t->last_ext_read_end = x_end;
+    }
+    t->last_reg_stall = reg_stall;
+    int64_t cycles = ee - t->ee;
+    t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
+    t->steady = 0;
+    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
+    int64_t *lc = t->last_causes;
+    int64_t extra = cycles - base;
+    int64_t rg = reg_stall < extra ? reg_stall : extra;
+    int64_t rest = extra - rg;
+    int64_t wt = waits < rest ? waits : rest;
+    int64_t mem = rest - wt;
+    lc[C_BASE] = bs.b; lc[C_BRANCH] = bs.br; lc[C_REGISTER] = rg; lc[C_DMA] = 0; lc[C_WAIT] = wt;
+    lc[C_MEMORY] = mem;
+    t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_REGISTER] += rg;
+    t->totals[C_WAIT] += wt; t->totals[C_MEMORY] += mem;
+    return cycles;
+}
+
 /* timing_place for its common shapes, the firmware's: an uncached external fetch, at most one
  * external data access (each found its slots by the same first fit as alloc_slots) and internal
  * data accesses (RAM blocks, peripheral bus) whose slots are free.  The same arithmetic as
@@ -471,6 +567,12 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
     }
     int64_t f0 = ext_fit(t, fs, w + 1);
     if (f0 < 0) return -1;
+    if (nacc <= 2 && t->place_one) {
+        int64_t c = timing_place_one(t, base, flush, uses, writes, w, fs, f0,
+                                     nacc == 2 ? &acc[1] : NULL);
+        if (c >= 0) t->place_one_taken++;
+        return c;
+    }
     int64_t f_end = f0 + w;
     int64_t waits = w;
     int64_t d_start, reg_stall;

@@ -1,0 +1,51 @@
+"""The compiled core's placement of an instruction with an external fetch and at most one data
+access (emulator/_ccore/timing.c timing_place_one: the firmware's device reads and writes on the
+external bus and the instructions after them) against timing_place_fx's general loops, which it
+replaces for that shape: the firmware on the board, run in 10 ms steps with it on and off, must
+give the same registers, cycles and instructions after every step, the same model totals, budget
+log, profile, RAM and host bytes; and it must be taken.  (Both are checked against the Python
+core, the reference, in test_ccore_lockstep_programs.py's board run.)"""
+import pytest
+
+from emulator import ccore
+from emulator.bus import RAM0_START
+
+pytestmark = pytest.mark.skipif(ccore.extension() is None,
+                                reason=f"compiled core: {ccore.unavailable_reason()}")
+
+SECONDS = 1.5
+
+
+def _board(place_one: bool):
+    from emulator.imagefile import load_image
+    from firmware.build import build
+    from peripherals.board import Board
+    from peripherals.boardspec import DEFAULT_BOARD, load_board
+    from traces import DEFAULT_TRACE
+    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="c")
+    board.load(load_image(str(build())))
+    board.cpu.m.set_flag("place_one", int(place_one))
+    board.cpu.enable_budget_log()
+    steps = []
+    for k in range(1, int(SECONDS * 100) + 1):
+        board.run(k * 0.01, collect=False)
+        steps.append((list(board.cpu.r), board.cpu.pc, board.cpu.cycles,
+                      board.cpu.instructions))
+    return board, steps
+
+
+def test_firmware_on_the_board_same_with_and_without_the_one_access_placement():
+    on, steps_on = _board(True)
+    off, steps_off = _board(False)
+    taken_on = on.cpu.timing.state()["place_one_taken"]
+    assert off.cpu.timing.state()["place_one_taken"] == 0
+    assert taken_on > 0.05 * on.cpu.instructions            # the device accesses and after
+    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
+    assert first is None, f"step {first}"
+    assert on.cpu.timing.totals == off.cpu.timing.totals
+    assert on.cpu.take_log() == off.cpu.take_log()
+    assert on.cpu.take_profile() == off.cpu.take_profile()
+    ram = range(RAM0_START, RAM0_START + 0x800)
+    assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
+    rp, ro = on.result(SECONDS), off.result(SECONDS)
+    assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0

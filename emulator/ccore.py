@@ -135,18 +135,6 @@ _ILLEGAL_HANDLER = len(_HANDLERS) + 1
 _NO_OPND = (0, 0, 0, 0, 0, 0)
 
 
-def _mode_of(f: isa.Field, op) -> str:
-    if f.kind in ("g", "t3"):
-        if isinstance(op, Reg):
-            return "reg"
-        if isinstance(op, Direct):
-            return "dir"
-        if isinstance(op, Indirect):
-            return "ind"
-        return "imm"
-    return cgen._field_modes(f)[0]
-
-
 def _opnd(op) -> tuple:
     if isinstance(op, Reg):
         return (isa.REG_NUM[op.name], 0, 0, 0, 0, 0)
@@ -210,15 +198,36 @@ class Predecoder:
         f = d.form
         if f is None:
             return (_ILLEGAL_HANDLER, 1, 0, OPF_ILLEGAL, 0, 0, 1, ())
-        modes = tuple(_mode_of(fl, d.raw[fl.role]) for fl in f.fields)
-        h = _HANDLERS[(_FORM_INDEX[id(f)], modes)]
+        index, forbidden, nop, fields = _form_static(f)
+        ops = d.ops                         # in the form's field order
+        modes = tuple(_MODE_OF_TYPE.get(type(op), "imm") if fixed is None else fixed
+                      for op, fixed in zip(ops, fields))
+        h = _HANDLERS[(index, modes)]
         it = _timing.instr_timing(d, self.dbcond_ar_in_decode)
-        flags = (OPF_FORBIDDEN_IN_SLOT if f.sem in _cpu.FORBIDDEN_IN_SLOT else 0) | \
-            (OPF_FLUSH if it.flush else 0) | (OPF_IDLE if word == IDLE_WORD else 0) | \
+        flags = forbidden | (OPF_FLUSH if it.flush else 0) | \
+            (OPF_IDLE if word == IDLE_WORD else 0) | \
             (OPF_COND_FLUSH if it.flush and d.cond > 0 else 0) | \
-            (OPF_NOP if f.sem == "nop" and not isinstance(d.raw.get("src"), Indirect) else 0)
-        ops = tuple(_opnd(d.raw[fl.role]) for fl in f.fields)
-        return (h, f.cycles, max(d.cond, 0), flags, it.uses, it.writes, it.base, ops)
+            (OPF_NOP if nop and not isinstance(d.raw.get("src"), Indirect) else 0)
+        return (h, f.cycles, max(d.cond, 0), flags, it.uses, it.writes, it.base,
+                tuple(map(_opnd, ops)))
+
+
+#: per form, what the predecoder's answer takes from the form alone: (its index, the
+#: forbidden-in-a-delay-slot flag, "is the NOP", per field its handler mode when the field has
+#: one (cgen._field_modes) or None when the operand decides: a general or 3-operand field's
+#: register, direct, indirect or else immediate operand, _MODE_OF_TYPE)
+_FORM_STATIC: dict = {}
+_MODE_OF_TYPE = {Reg: "reg", Direct: "dir", Indirect: "ind"}
+
+
+def _form_static(f: isa.Form) -> tuple:
+    got = _FORM_STATIC.get(id(f))
+    if got is None:
+        got = _FORM_STATIC[id(f)] = (
+            _FORM_INDEX[id(f)], OPF_FORBIDDEN_IN_SLOT if f.sem in _cpu.FORBIDDEN_IN_SLOT else 0,
+            f.sem == "nop",
+            tuple(None if fl.kind in ("g", "t3") else cgen._field_modes(fl)[0] for fl in f.fields))
+    return got
 
 
 # --------------------------------------------------------------------------------------------------

@@ -798,10 +798,7 @@ def generate() -> str:
     out.append("")
     out.append("#define C31_NUM_HANDLERS %d" % (len(handler_table()) + 1))
     out.append("")
-    # out of line: inlined in the run loops, the switch left the timed loop's own values spilled
-    # around it (callgrind, 5 s board run: 0.7 % more host instructions inline; the untimed
-    # loop's are 1.5 % fewer inline - the timed run is the one that counts)
-    out.append("static __attribute__((noinline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
+    out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
     out.append("    uint64_t *R = m->r;")
     out.append("    uint32_t nxt = (pc + 1) & 0xFFFFFF;")
     out.append("    (void)R; (void)nxt;")

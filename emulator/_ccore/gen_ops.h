@@ -38,7 +38,7 @@ static const uint8_t COND_TABLE_C[32][128] = {
 
 #define C31_NUM_HANDLERS 308
 
-static __attribute__((noinline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
     (void)R; (void)nxt;

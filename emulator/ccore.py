@@ -135,18 +135,6 @@ _ILLEGAL_HANDLER = len(_HANDLERS) + 1
 _NO_OPND = (0, 0, 0, 0, 0, 0)
 
 
-def _mode_of(f: isa.Field, op) -> str:
-    if f.kind in ("g", "t3"):
-        if isinstance(op, Reg):
-            return "reg"
-        if isinstance(op, Direct):
-            return "dir"
-        if isinstance(op, Indirect):
-            return "ind"
-        return "imm"
-    return cgen._field_modes(f)[0]
-
-
 def _opnd(op) -> tuple:
     if isinstance(op, Reg):
         return (isa.REG_NUM[op.name], 0, 0, 0, 0, 0)
@@ -167,9 +155,14 @@ def _opnd(op) -> tuple:
 
 #: the predecoder's answers, kept for the process: a pure function of (pc, word, setting), so a
 #: second machine (the next run of a batch, a --bench run, a debugger's replay) does not decode
-#: the firmware again; at most this many (then started afresh; our choice: a few MB)
+#: the firmware again; at most this many (then started afresh; our choice: a few MB).  A word
+#: whose form has no PC-relative field (emulator.decode: only a "rel16" field reads the address)
+#: decodes the same at every address, so its answer is kept once under (word, setting): the
+#: firmware's 1,226 first-run addresses hold 721 words
 PREDECODED_KEPT = 1 << 16
 _PREDECODED: dict = {}
+_PC_RELATIVE_FORMS = frozenset(id(f) for f in isa.FORMS
+                               if any(fl.kind == "rel16" for fl in f.fields))
 
 
 class Predecoder:
@@ -183,28 +176,58 @@ class Predecoder:
 
     def __call__(self, pc: int, word: int):
         self.count += 1
-        key = (pc, word, self.dbcond_ar_in_decode)
-        got = _PREDECODED.get(key)
+        setting = self.dbcond_ar_in_decode
+        got = _PREDECODED.get((word, setting))
         if got is None:
-            if len(_PREDECODED) >= PREDECODED_KEPT:
-                _PREDECODED.clear()
-            got = _PREDECODED[key] = self._predecode(pc, word)
+            key = (pc, word, setting)
+            got = _PREDECODED.get(key)
+            if got is None:
+                if len(_PREDECODED) >= PREDECODED_KEPT:
+                    _PREDECODED.clear()
+                d = decode(word, pc)
+                if d.form is None or id(d.form) not in _PC_RELATIVE_FORMS:
+                    key = (word, setting)
+                got = _PREDECODED[key] = self._answer(d, word)
         return got
 
     def _predecode(self, pc: int, word: int):
-        d = decode(word, pc)
+        """The answer for `word` at `pc`, computed afresh (no cache)."""
+        return self._answer(decode(word, pc), word)
+
+    def _answer(self, d, word: int):
         f = d.form
         if f is None:
             return (_ILLEGAL_HANDLER, 1, 0, OPF_ILLEGAL, 0, 0, 1, ())
-        modes = tuple(_mode_of(fl, d.raw[fl.role]) for fl in f.fields)
-        h = _HANDLERS[(_FORM_INDEX[id(f)], modes)]
+        index, forbidden, nop, fields = _form_static(f)
+        ops = d.ops                         # in the form's field order
+        modes = tuple(_MODE_OF_TYPE.get(type(op), "imm") if fixed is None else fixed
+                      for op, fixed in zip(ops, fields))
+        h = _HANDLERS[(index, modes)]
         it = _timing.instr_timing(d, self.dbcond_ar_in_decode)
-        flags = (OPF_FORBIDDEN_IN_SLOT if f.sem in _cpu.FORBIDDEN_IN_SLOT else 0) | \
-            (OPF_FLUSH if it.flush else 0) | (OPF_IDLE if word == IDLE_WORD else 0) | \
+        flags = forbidden | (OPF_FLUSH if it.flush else 0) | \
+            (OPF_IDLE if word == IDLE_WORD else 0) | \
             (OPF_COND_FLUSH if it.flush and d.cond > 0 else 0) | \
-            (OPF_NOP if f.sem == "nop" and not isinstance(d.raw.get("src"), Indirect) else 0)
-        ops = tuple(_opnd(d.raw[fl.role]) for fl in f.fields)
-        return (h, f.cycles, max(d.cond, 0), flags, it.uses, it.writes, it.base, ops)
+            (OPF_NOP if nop and not isinstance(d.raw.get("src"), Indirect) else 0)
+        return (h, f.cycles, max(d.cond, 0), flags, it.uses, it.writes, it.base,
+                tuple(map(_opnd, ops)))
+
+
+#: per form, what the predecoder's answer takes from the form alone: (its index, the
+#: forbidden-in-a-delay-slot flag, "is the NOP", per field its handler mode when the field has
+#: one (cgen._field_modes) or None when the operand decides: a general or 3-operand field's
+#: register, direct, indirect or else immediate operand, _MODE_OF_TYPE)
+_FORM_STATIC: dict = {}
+_MODE_OF_TYPE = {Reg: "reg", Direct: "dir", Indirect: "ind"}
+
+
+def _form_static(f: isa.Form) -> tuple:
+    got = _FORM_STATIC.get(id(f))
+    if got is None:
+        got = _FORM_STATIC[id(f)] = (
+            _FORM_INDEX[id(f)], OPF_FORBIDDEN_IN_SLOT if f.sem in _cpu.FORBIDDEN_IN_SLOT else 0,
+            f.sem == "nop",
+            tuple(None if fl.kind in ("g", "t3") else cgen._field_modes(fl)[0] for fl in f.fields))
+    return got
 
 
 # --------------------------------------------------------------------------------------------------

@@ -453,6 +453,76 @@ static inline __attribute__((always_inline)) int64_t timing_steady(
     return w + base;
 }
 
+/* The placements' shared steps (timing_place_one, timing_place_fx, timing_place_ix: the same
+ * arithmetic as timing_place's for these cases). */
+
+/* An external read from r_start: its wait states (or -1 when it does not fit the ring's window
+ * or finds no slots), its slots `xn` from `xs`, its data at `x_end`. */
+static inline __attribute__((always_inline)) int ext_read_slots(
+        const Timing *t, const Access *x, int64_t r_start, int *xn, int64_t *xs, int64_t *x_end) {
+    int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
+    if (EXT_READ_CYCLES + wr > 8) return -1;
+    *xn = EXT_READ_CYCLES + wr;
+    *xs = ext_fit(t, r_start, *xn);
+    if (*xs < 0) return -1;
+    *x_end = *xs + wr;
+    return wr;
+}
+
+/* An external write from e_start: its wait states (or -1), its slots `xn` from `xs`, one slot
+ * more (`xextra`) right after a read, the cycle its E stage lasts to (`end`). */
+static inline __attribute__((always_inline)) int ext_write_slots(
+        const Timing *t, const Access *x, int64_t e_start, int *xn, int64_t *xs, int *xextra,
+        int64_t *end) {
+    int ww = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
+    if (EXT_WRITE_CYCLES + ww + 1 > 8) return -1;
+    *xn = EXT_WRITE_CYCLES + ww;
+    *xs = ext_fit(t, e_start, *xn);
+    if (*xs < 0) return -1;
+    int64_t dur = EXT_WRITE_CYCLES + ww;
+    if (*xs == t->last_ext_read_end + 1) {
+        /* SPRU031 9 (timing_place): a write right after a read takes three cycles */
+        *xextra = 1;
+        dur = EXT_WRITE_AFTER_READ_CYCLES + ww;
+    }
+    *end = *xs + dur - (t->s.posted_write_tail ? 2 : 1);
+    return ww;
+}
+
+/* The external data access's slots taken (and the read's end kept for a write after it). */
+static inline __attribute__((always_inline)) void ext_commit(
+        Timing *t, int64_t xs, int xn, int xextra, int is_read, int64_t x_end) {
+    ext_take(t, xs, xn);
+    if (xextra) {
+        tl_add(&t->busy[RES_EXT], xs + xn);
+        if (xs + xn > t->ext_hw) t->ext_hw = xs + xn;
+    }
+    if (is_read) t->last_ext_read_end = x_end;
+}
+
+/* The stages set, the instruction retired, its cycles split into causes (the register stall
+ * first, then the wait states, the rest memory) and added to the totals: its cycles. */
+static inline __attribute__((always_inline)) int64_t place_finish(
+        Timing *t, int base, int flush, int writes, int64_t d_start, int64_t r_start,
+        int64_t e_start, int64_t ee, int64_t reg_stall, int64_t waits) {
+    t->last_reg_stall = reg_stall;
+    int64_t cycles = ee - t->ee;
+    t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
+    t->steady = 0;
+    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
+    int64_t *lc = t->last_causes;
+    int64_t extra = cycles - base;
+    int64_t rg = reg_stall < extra ? reg_stall : extra;
+    int64_t rest = extra - rg;
+    int64_t wt = waits < rest ? waits : rest;
+    int64_t mem = rest - wt;
+    lc[C_BASE] = bs.b; lc[C_BRANCH] = bs.br; lc[C_REGISTER] = rg; lc[C_DMA] = 0; lc[C_WAIT] = wt;
+    lc[C_MEMORY] = mem;
+    t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_REGISTER] += rg;
+    t->totals[C_WAIT] += wt; t->totals[C_MEMORY] += mem;
+    return cycles;
+}
+
 /* timing_place_fx's rest for at most one data access `x` (NULL: none), the firmware's device
  * reads and writes and the instructions after them: the same arithmetic as its loops (which
  * handle up to three) written out for one, without the per-access arrays.  The fetch's w + 1
@@ -473,12 +543,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_one(
     int64_t e_start, ee;
     if (x && x->kind == ACC_READ) {
         if (x->external) {
-            int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
-            if (EXT_READ_CYCLES + wr > 8) return -1;
-            xn = EXT_READ_CYCLES + wr;
-            xs = ext_fit(t, r_start, xn);
-            if (xs < 0) return -1;
-            x_end = xs + wr;
+            int wr = ext_read_slots(t, x, r_start, &xn, &xs, &x_end);
+            if (wr < 0) return -1;
             waits += wr;
             if (x_end > r_end) r_end = x_end;
         } else {
@@ -494,19 +560,9 @@ static inline __attribute__((always_inline)) int64_t timing_place_one(
         if (x) {                       /* a write */
             int64_t end;
             if (x->external) {
-                int ww = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
-                if (EXT_WRITE_CYCLES + ww + 1 > 8) return -1;
-                xn = EXT_WRITE_CYCLES + ww;
-                xs = ext_fit(t, e_start, xn);
-                if (xs < 0) return -1;
-                int64_t dur = EXT_WRITE_CYCLES + ww;
-                if (xs == t->last_ext_read_end + 1) {
-                    /* SPRU031 9 (timing_place): a write right after a read takes three cycles */
-                    xextra = 1;
-                    dur = EXT_WRITE_AFTER_READ_CYCLES + ww;
-                }
+                int ww = ext_write_slots(t, x, e_start, &xn, &xs, &xextra, &end);
+                if (ww < 0) return -1;
                 waits += ww;
-                end = xs + dur - (t->s.posted_write_tail ? 2 : 1);
             } else {
                 r = block_of(x->addr);
                 at = e_start;
@@ -522,30 +578,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_one(
     t->last_cache = 0;
     ext_take(t, f0, w + 1);
     if (r >= 0) tl_add(&t->busy[r], at);
-    if (xs >= 0) {
-        ext_take(t, xs, xn);
-        if (xextra) {
-            tl_add(&t->busy[RES_EXT], xs + xn);
-            if (xs + xn > t->ext_hw) t->ext_hw = xs + xn;
-        }
-        if (x->kind == ACC_READ) t->last_ext_read_end = x_end;
-    }
-    t->last_reg_stall = reg_stall;
-    int64_t cycles = ee - t->ee;
-    t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
-    t->steady = 0;
-    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
-    int64_t *lc = t->last_causes;
-    int64_t extra = cycles - base;
-    int64_t rg = reg_stall < extra ? reg_stall : extra;
-    int64_t rest = extra - rg;
-    int64_t wt = waits < rest ? waits : rest;
-    int64_t mem = rest - wt;
-    lc[C_BASE] = bs.b; lc[C_BRANCH] = bs.br; lc[C_REGISTER] = rg; lc[C_DMA] = 0; lc[C_WAIT] = wt;
-    lc[C_MEMORY] = mem;
-    t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_REGISTER] += rg;
-    t->totals[C_WAIT] += wt; t->totals[C_MEMORY] += mem;
-    return cycles;
+    if (xs >= 0) ext_commit(t, xs, xn, xextra, x->kind == ACC_READ, x_end);
+    return place_finish(t, base, flush, writes, d_start, r_start, e_start, ee, reg_stall, waits);
 }
 
 /* timing_place for its common shapes, the firmware's: an uncached external fetch, at most one
@@ -590,12 +624,9 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
         if (x->kind != ACC_READ) continue;
         if (x->external) {
             if (xi >= 0) return -1;
-            int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
-            if (EXT_READ_CYCLES + wr > 8) return -1;
-            xi = i; xn = EXT_READ_CYCLES + wr;
-            xs = ext_fit(t, r_start, xn);
-            if (xs < 0) return -1;
-            x_end = xs + wr;
+            int wr = ext_read_slots(t, x, r_start, &xn, &xs, &x_end);
+            if (wr < 0) return -1;
+            xi = i;
             waits += wr;
             if (x_end > r_end) r_end = x_end;
             res[i - 1] = RES_EXT;
@@ -617,19 +648,10 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
         int64_t end;
         if (x->external) {
             if (xi >= 0) return -1;
-            int ww = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
-            if (EXT_WRITE_CYCLES + ww + 1 > 8) return -1;
-            xi = i; xn = EXT_WRITE_CYCLES + ww;
-            xs = ext_fit(t, e_start, xn);
-            if (xs < 0) return -1;
-            int64_t dur = EXT_WRITE_CYCLES + ww;
-            if (xs == t->last_ext_read_end + 1) {
-                /* SPRU031 9 (timing_place): a write right after a read takes three cycles */
-                xextra = 1;
-                dur = EXT_WRITE_AFTER_READ_CYCLES + ww;
-            }
+            int ww = ext_write_slots(t, x, e_start, &xn, &xs, &xextra, &end);
+            if (ww < 0) return -1;
+            xi = i;
             waits += ww;
-            end = xs + dur - (t->s.posted_write_tail ? 2 : 1);
             res[i - 1] = RES_EXT;
         } else {
             int r = block_of(x->addr);
@@ -655,31 +677,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
         if (r == RES_EXT) continue;
         if (r >= 0) tl_add(&t->busy[r], at[i - 1]);
     }
-    if (xi >= 0) {
-        ext_take(t, xs, xn);
-        if (xextra) {
-            tl_add(&t->busy[RES_EXT], xs + xn);
-            if (xs + xn > t->ext_hw) t->ext_hw = xs + xn;
-        }
-        if (acc[xi].kind == ACC_READ) t->last_ext_read_end = x_end;
-    }
-    t->last_reg_stall = reg_stall;
-    int64_t cycles = ee - t->ee;
-    t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
-    t->steady = 0;
-    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
-    int64_t b = bs.b, br = bs.br;
-    int64_t *lc = t->last_causes;
-    int64_t extra = cycles - base;
-    int64_t rg = reg_stall < extra ? reg_stall : extra;
-    int64_t rest = extra - rg;
-    int64_t wt = waits < rest ? waits : rest;
-    int64_t mem = rest - wt;
-    lc[C_BASE] = b; lc[C_BRANCH] = br; lc[C_REGISTER] = rg; lc[C_DMA] = 0; lc[C_WAIT] = wt;
-    lc[C_MEMORY] = mem;
-    t->totals[C_BASE] += b; t->totals[C_BRANCH] += br; t->totals[C_REGISTER] += rg;
-    t->totals[C_WAIT] += wt; t->totals[C_MEMORY] += mem;
-    return cycles;
+    if (xi >= 0) ext_commit(t, xs, xn, xextra, acc[xi].kind == ACC_READ, x_end);
+    return place_finish(t, base, flush, writes, d_start, r_start, e_start, ee, reg_stall, waits);
 }
 
 /* timing_place for an instruction fetched from ideal memory (no fetch access) whose data
@@ -713,20 +712,7 @@ static inline __attribute__((always_inline)) int64_t timing_place_ix(
     for (int i = 0; i < nacc; i++)
         if (res[i] >= 0) tl_add(&t->busy[res[i]], acc[i].kind == ACC_READ ? r_start : e_start);
     int64_t ee = e_start + base - 1;  /* an internal write ends at e_start <= ee */
-    t->last_reg_stall = reg_stall;
-    int64_t cycles = ee - t->ee;
-    t->d_prev = d_start; t->r_prev = r_start; t->e_prev = e_start; t->ee = ee;
-    t->steady = 0;
-    BaseSplit bs = timing_retire(t, ee, flush, writes, base);
-    int64_t *lc = t->last_causes;
-    int64_t extra = cycles - base;
-    int64_t rg = reg_stall < extra ? reg_stall : extra;
-    int64_t mem = extra - rg;
-    lc[C_BASE] = bs.b; lc[C_BRANCH] = bs.br; lc[C_REGISTER] = rg; lc[C_DMA] = 0; lc[C_WAIT] = 0;
-    lc[C_MEMORY] = mem;
-    t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_REGISTER] += rg;
-    t->totals[C_MEMORY] += mem;
-    return cycles;
+    return place_finish(t, base, flush, writes, d_start, r_start, e_start, ee, reg_stall, 0);
 }
 
 /* `steady_tried`: the caller has just tried timing_steady with these very arguments and it

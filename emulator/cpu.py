@@ -682,20 +682,12 @@ class CPU:
         n = 0
         re_, re1 = self._block_end()
         blocks = self._block_table(False, prof) if self.superblocks else None
-        build = self._block
-        missing = _MISSING
+        block_at = self._block_at
         try:
             while cyc < lim[0]:
                 res = None
                 if blocks is not None:
-                    b = blocks.get(pc, missing)
-                    if b is missing:
-                        b = build(pc, -1, False, prof)
-                    if b is not None and b[1] <= re_ < b[2]:
-                        # a block-repeat end inside: the block cut there
-                        b = blocks.get((pc, re_), missing)
-                        if b is missing:
-                            b = build(pc, re_, False, prof)
+                    b = block_at(blocks, pc, re_, False, prof)
                     if b is not None:
                         try:
                             res = b[0](cyc, lim, prof)
@@ -819,8 +811,7 @@ class CPU:
         steady = use_steady and model.steady_shape()
         re_, re1 = self._block_end()
         blocks = self._block_table(True, prof) if self.superblocks and use_steady else None
-        build = self._block
-        missing = _MISSING
+        block_at = self._block_at
         ones = itertools.repeat(1)
         try:
             while cyc < lim[0]:
@@ -829,13 +820,7 @@ class CPU:
                 if blocks is not None and steady and not cache.enabled:
                     # a superblock (SUPERBLOCKS, _block): its instructions in the steady shape
                     # are placed by its prefix table, as the steady path below would one by one
-                    b = blocks.get(pc, missing)
-                    if b is missing:
-                        b = build(pc, -1, True, prof)
-                    if b is not None and b[1] <= re_ < b[2]:
-                        b = blocks.get((pc, re_), missing)
-                        if b is missing:
-                            b = build(pc, re_, True, prof)
+                    b = block_at(blocks, pc, re_, True, prof)
                     if b is not None:
                         self._fast_mode = False
                         err = None
@@ -1478,6 +1463,18 @@ class CPU:
         if d is None:
             d = self._blocks[key] = {}
         return d
+
+    def _block_at(self, blocks: dict, pc: int, re_: int, timed: bool, prof):
+        """The superblock the loop runs at `pc` (`blocks`: its _block_table), the one cut at a
+        block-repeat end `re_` when that falls inside it; None when there is none (yet)."""
+        b = blocks.get(pc, _MISSING)
+        if b is _MISSING:
+            b = self._block(pc, -1, timed, prof)
+        if b is not None and b[1] <= re_ < b[2]:
+            b = blocks.get((pc, re_), _MISSING)
+            if b is _MISSING:
+                b = self._block(pc, re_, timed, prof)
+        return b
 
     def _block(self, pc: int, stop: int, timed: bool, prof):
         """The superblock at (pc, stop) once the loop has come there BLOCK_HOT times (compiling

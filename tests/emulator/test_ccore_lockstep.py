@@ -100,6 +100,24 @@ _FORMS = list(isa.FORMS)
 _FORM_OF = {}
 
 
+def stream_machine(code: list[int], n: int, timing: int, core: str):
+    """A bare machine of `core` (timing 0: none, 1: the model, 2: the model and code in external
+    memory with 3 wait states) with `code` at CODE, AR0-AR7 into RAM block 0 and R0-R7 drawn from
+    seed n, SP in RAM block 1: where a random stream starts."""
+    kw = dict(external=True, wait_states=3) if timing == 2 else {}
+    bus, sched, cpu = build_bare(timing=timing > 0, core=core, **kw)
+    bare_reset(cpu)
+    for k, w in enumerate(code):
+        bus.poke(CODE + k, w)
+    r2 = random.Random(n)
+    for k in range(8):
+        cpu.set_reg(f"ar{k}", RAM0_START + r2.randrange(0x800))
+        cpu.set_reg(f"r{k}", r2.getrandbits(40))
+    cpu.set_reg("sp", RAM1_START + 0x300)
+    cpu.pc = CODE
+    return bus, sched, cpu
+
+
 def pick_word(rng):
     while True:
         w = random_word(rng, rng.choice(_FORMS))
@@ -257,17 +275,7 @@ def test_fast_loops_agree(timing):
         code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
         ends = []
         for core in ("python", "c"):
-            kw = dict(external=True, wait_states=3) if timing == 2 else {}
-            bus, sched, cpu = build_bare(timing=timing > 0, core=core, **kw)
-            bare_reset(cpu)
-            for k, w in enumerate(code):
-                bus.poke(CODE + k, w)
-            r2 = random.Random(n)
-            for k in range(8):
-                cpu.set_reg(f"ar{k}", RAM0_START + r2.randrange(0x800))
-                cpu.set_reg(f"r{k}", r2.getrandbits(40))
-            cpu.set_reg("sp", RAM1_START + 0x300)
-            cpu.pc = CODE
+            bus, sched, cpu = stream_machine(code, n, timing, core)
             reason = cpu.run(600)
             ends.append((reason, state(cpu), cpu.last_halt, cpu.violations,
                          cpu.timing.totals if cpu.timing else None))

@@ -8,7 +8,7 @@ core, the reference, in test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from emulator.bus import RAM0_START
+from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -17,21 +17,10 @@ SECONDS = 1.5
 
 
 def _board(place_one: bool):
-    from emulator.imagefile import load_image
-    from firmware.build import build
-    from peripherals.board import Board
-    from peripherals.boardspec import DEFAULT_BOARD, load_board
-    from traces import DEFAULT_TRACE
-    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="c")
-    board.load(load_image(str(build())))
+    board = firmware_board("c")
     board.cpu.m.set_flag("place_one", int(place_one))
-    board.cpu.enable_budget_log()
-    steps = []
-    for k in range(1, int(SECONDS * 100) + 1):
-        board.run(k * 0.01, collect=False)
-        steps.append((list(board.cpu.r), board.cpu.pc, board.cpu.cycles,
-                      board.cpu.instructions))
-    return board, steps
+    return board, run_in_steps(board, SECONDS, 0.01, lambda cpu: (list(cpu.r), cpu.pc, cpu.cycles,
+                                                                   cpu.instructions))
 
 
 def test_firmware_on_the_board_same_with_and_without_the_one_access_placement():
@@ -43,9 +32,4 @@ def test_firmware_on_the_board_same_with_and_without_the_one_access_placement():
     first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
     assert first is None, f"step {first}"
     assert on.cpu.timing.totals == off.cpu.timing.totals
-    assert on.cpu.take_log() == off.cpu.take_log()
-    assert on.cpu.take_profile() == off.cpu.take_profile()
-    ram = range(RAM0_START, RAM0_START + 0x800)
-    assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
-    rp, ro = on.result(SECONDS), off.result(SECONDS)
-    assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0
+    assert_same_end(on, off, SECONDS)

@@ -13,6 +13,7 @@ import pytest
 from emulator import bench
 from emulator import cpu as cpu_mod
 from emulator.bus import RAM0_START, RAM1_START
+from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
 
 
 @pytest.fixture(autouse=True)
@@ -32,20 +33,9 @@ def _profile_items(cpu):
 
 
 def _board(on: bool, seconds: float, timing: bool):
-    from emulator.imagefile import load_image
-    from firmware.build import build
-    from peripherals.board import Board
-    from peripherals.boardspec import DEFAULT_BOARD, load_board
-    from traces import DEFAULT_TRACE
-    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python", timing=timing)
-    board.load(load_image(str(build())))
+    board = firmware_board("python", timing)
     board.cpu.superblocks = on
-    board.cpu.enable_budget_log()
-    steps = []
-    for k in range(1, int(seconds * 50) + 1):              # 20 ms steps
-        board.run(k * 0.02, collect=False)
-        steps.append(_state(board.cpu))
-    return board, steps
+    return board, run_in_steps(board, seconds, 0.02, _state)
 
 
 @pytest.mark.parametrize("timing,seconds", [(True, 1.0), (False, 0.6)])
@@ -56,12 +46,7 @@ def test_firmware_on_the_board_same_with_and_without_superblocks(timing, seconds
     assert off.cpu.block_instructions == 0
     assert on.cpu.block_instructions > 0.5 * on.cpu.instructions
     assert steps_on == steps_off
-    assert _profile_items(on.cpu) == _profile_items(off.cpu)
-    assert on.cpu.take_log() == off.cpu.take_log()
-    ram = range(RAM0_START, RAM0_START + 0x800)
-    assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
-    rp, ro = on.result(seconds), off.result(seconds)
-    assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0
+    assert_same_end(on, off, seconds, profile=_profile_items)
 
 
 @pytest.mark.parametrize("kind", ["int", "float"])
@@ -208,26 +193,15 @@ def test_self_modified_instruction_runs_as_written(timing, waits):
 @pytest.mark.parametrize("timing", [0, 1, 2])
 def test_random_streams_same_with_and_without_superblocks(timing):
     """The lockstep tests' random instruction streams (every form), looped, run whole."""
-    from emulator.run import bare_reset, build_bare
-    from tests.emulator.test_ccore_lockstep import CODE, pick_word
+    from tests.emulator.test_ccore_lockstep import CODE, pick_word, stream_machine
     rng = random.Random(timing + 31)
     ran = 0
     for n in range(6):
         code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
         ends = []
         for on in (True, False):
-            kw = dict(external=True, wait_states=3) if timing == 2 else {}
-            bus, sched, cpu = build_bare(timing=timing > 0, core="python", **kw)
-            bare_reset(cpu)
+            bus, sched, cpu = stream_machine(code, n, timing, "python")
             cpu.superblocks = on
-            for k, w in enumerate(code):
-                bus.poke(CODE + k, w)
-            r2 = random.Random(n)
-            for k in range(8):
-                cpu.set_reg(f"ar{k}", RAM0_START + r2.randrange(0x800))
-                cpu.set_reg(f"r{k}", r2.getrandbits(40))
-            cpu.set_reg("sp", RAM1_START + 0x300)
-            cpu.pc = CODE
             cpu.enable_budget_log()
             reason = cpu.run(1500)
             ends.append((reason, _state(cpu), _profile_items(cpu), cpu.take_log(),

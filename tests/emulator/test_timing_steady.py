@@ -11,6 +11,7 @@ import pytest
 
 from emulator import bench
 from emulator.bus import RAM0_START, RAM1_START
+from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
 
 
 def _record_starts(cpu, log):
@@ -53,22 +54,12 @@ def _shortcuts(cpu, on: bool) -> None:
 
 
 def _board(steady: bool, seconds: float, timing: bool = True):
-    from emulator.imagefile import load_image
-    from firmware.build import build
-    from peripherals.board import Board
-    from peripherals.boardspec import DEFAULT_BOARD, load_board
-    from traces import DEFAULT_TRACE
-    board = Board(load_board(DEFAULT_BOARD), trace=DEFAULT_TRACE, core="python", timing=timing)
-    board.load(load_image(str(build())))
+    board = firmware_board("python", timing)
     _shortcuts(board.cpu, steady)
     log = []
     _record_starts(board.cpu, log)
-    board.cpu.enable_budget_log()
-    steps = []
-    for k in range(1, int(seconds * 100) + 1):             # 10 ms steps, as the budget meter's
-        board.run(k * 0.01, collect=False)
-        steps.append((list(board.cpu.r), board.cpu.pc, board.cpu.cycles,
-                      board.cpu.instructions))
+    steps = run_in_steps(board, seconds, 0.01,             # 10 ms steps, as the budget meter's
+                         lambda cpu: (list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions))
     return board, log, steps
 
 
@@ -89,12 +80,7 @@ def test_firmware_on_the_board_same_cycles_with_and_without_the_shortcuts(timing
     first = next((i for i, (a, b) in enumerate(zip(log_on, log_off)) if a != b), None)
     assert first is None, f"instruction {first}: {log_on[first]} != {log_off[first]}"
     assert steps_on == steps_off
-    assert on.cpu.take_log() == off.cpu.take_log()
-    assert on.cpu.take_profile() == off.cpu.take_profile()
-    ram = range(RAM0_START, RAM0_START + 0x800)
-    assert [on.bus.peek(a) for a in ram] == [off.bus.peek(a) for a in ram]
-    rp, ro = on.result(seconds), off.result(seconds)
-    assert rp.serial == ro.serial and len(rp.serial["uart1"]) > 0
+    assert_same_end(on, off, seconds)
 
 
 def _kernel(kind, waits, steady, n=300):

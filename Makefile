@@ -9,6 +9,8 @@ STAMP   := $(VENV)/.installed
 BENCH_SECONDS ?= 20
 BENCH_RUNS    ?= 3
 BENCH_PY_SECONDS ?= 3
+# the static trace's emulated seconds on the Python core (the compiled one runs all 600)
+BENCH_PY_STATIC_SECONDS ?= 20
 BENCH_DIR     ?= .bench
 
 .PHONY: run test bench bench-long firmware traces golden plot-extra navbench nav-extra clean
@@ -32,15 +34,18 @@ test: $(STAMP)
 
 # For each core that runs here: M instructions/s on the CPU kernels, the firmware's real-time
 # factor on the default trace with and without the timing model (emulated seconds per wall
-# second, median of several runs), then the 10-minute static trace's factor and peak memory.
+# second, median of several runs), then the 10-minute static trace's factor and peak memory
+# (the Python core: its first BENCH_PY_STATIC_SECONDS).
 bench: $(STAMP) $(BENCH_DIR)/static600.csv.gz
 	@for core in $$($(PYTHON) -m emulator.core); do \
-	  if [ $$core = c ]; then s=$(BENCH_SECONDS); r=$(BENCH_RUNS); else s=$(BENCH_PY_SECONDS); r=1; fi; \
+	  if [ $$core = c ]; then s=$(BENCH_SECONDS); r=$(BENCH_RUNS); st=600; \
+	  else s=$(BENCH_PY_SECONDS); r=1; st=$(BENCH_PY_STATIC_SECONDS); fi; \
 	  $(PYTHON) -m emulator bench --core $$core || exit 1; \
 	  $(PYTHON) -m emulator run --core $$core --bench $$r --seconds $$s || exit 1; \
 	  $(PYTHON) -m emulator run --core $$core --bench $$r --seconds $$s --no-timing || exit 1; \
+	  $(PYTHON) -m emulator run --core $$core --bench 1 --seconds $$st \
+	    --trace $(BENCH_DIR)/static600.csv.gz || exit 1; \
 	done
-	$(PYTHON) -m emulator run --bench 1 --trace $(BENCH_DIR)/static600.csv.gz
 
 $(BENCH_DIR)/static600.csv.gz: $(STAMP)
 	mkdir -p $(BENCH_DIR)

@@ -171,7 +171,9 @@ class Tcm2:
 
     def sample_time(self, k: int) -> Fraction:
         """Emulated time of the k-th word's sample (exact); its first byte is latency_s later."""
-        return self._startup + k * self._period
+        # startup a/b + k/rate = (a rate + k b) / (b rate): one Fraction made, not two
+        a, b, rate = self._startup.numerator, self._startup.denominator, self._period.denominator
+        return Fraction(a * rate + k * b, b * rate)
 
     def bytes_until(self, t_end: float) -> list[tuple[Fraction, int]]:
         """The (time, byte) items of every word whose first byte is due before t_end (s), not

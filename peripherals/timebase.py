@@ -124,7 +124,9 @@ class TimeBase:
     def ticks_at_or_after(self, seconds) -> int:
         """ceil(seconds x T) for an exact number of seconds (int, float, Fraction or a decimal
         string, read exactly): where outside input in seconds meets the tick grid."""
-        return math.ceil(Fraction(seconds) * self.ticks_per_s)
+        if type(seconds) is not Fraction:      # (a Fraction, the compass's times: as integers)
+            seconds = Fraction(seconds)
+        return -(-seconds.numerator * self.ticks_per_s // seconds.denominator)
 
     # -- range ---------------------------------------------------------------------------------
     @property

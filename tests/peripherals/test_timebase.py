@@ -59,6 +59,13 @@ def test_cycles_and_seconds_conversions():
     # 1 ms = T / 1000 ticks = 54 613 332 787.2: not whole, so ceil -> 54 613 332 788
     assert tb.ticks_at_or_after("0.001") == 54_613_332_788
     assert tb.ticks_at_or_after(Fraction(1, 1000)) == 54_613_332_788
+    # on the grid exactly: that tick; a third of a tick either side of 0: 0 and 1; a float
+    # and an int read exactly (0.5 s = T / 2, T even)
+    T = tb.ticks_per_s
+    assert tb.ticks_at_or_after(Fraction(7, T)) == 7
+    assert tb.ticks_at_or_after(Fraction(-1, 3 * T)) == 0
+    assert tb.ticks_at_or_after(Fraction(1, 3 * T)) == 1
+    assert tb.ticks_at_or_after(0.5) == T // 2 and tb.ticks_at_or_after(2) == 2 * T
     # seconds() is correctly rounded: the same float as the exact fraction gives
     assert tb.seconds(56_888_888_320) == float(Fraction(56_888_888_320, T_PAPER)) == 1 / 960
 

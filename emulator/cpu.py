@@ -49,14 +49,17 @@ from .asm.operands import Direct, Imm, Indirect, Reg
 from . import fpu, isa
 from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
                   WORD_MASK, Bus, BusError, CodeCache)
-from .timing import (BLOCK_OF_PAGE, FETCH, FLUSH_REFILL, READ, RES_EXT, RES_RAM0, RES_RAM1,
-                     WRITE, base_split,
+from .timing import (BLOCK_OF_PAGE, EXT_READ_CYCLES, FETCH, FLUSH_REFILL, READ, RES_EXT,
+                     RES_RAM0, RES_RAM1, WRITE, base_split,
                      INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
                   REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST, ST_C, ST_CC, ST_CE,  # noqa: F401
                   ST_CF, ST_GIE, ST_LUF, ST_LV, ST_MASK, ST_N, ST_OVM, ST_RM, ST_UF, ST_V, ST_Z)
 
 M32 = 0xFFFFFFFF
+# CPU._timed's steady path (and its superblocks) take a fetch's bus cycles as fs .. ds - 1, w + 1
+# of them, where D starts: that is EXT_READ_CYCLES + w only for a one-cycle read (SPRU031 9)
+assert EXT_READ_CYCLES == 1, "the steady path's fetch placement assumes one-cycle reads"
 EXP40 = 0xFF00000000
 
 # -- ST bits: emulator.isa (the register file's definition) ---------------------------------------
@@ -975,7 +978,7 @@ class CPU:
                                 ext[k] = 1
                             rs = ds + 1
                             r_end = rs + wr_
-                            for k in range(rs, r_end + 1):
+                            for k in range(rs, rs + EXT_READ_CYCLES + wr_):
                                 ext[k] = 1
                             model._ext_hw = model._last_ext_read_end = r_end
                             base = x[2]
@@ -1774,6 +1777,13 @@ def _inline_internal(body: list, ds: int, es: int) -> list:
     if text.count("rd(") + text.count("wr(") != 1:
         return body
 
+    def slot(pc, at, a, kind):
+        """The access's slot at cycle `at` taken, or the access recorded for the loop."""
+        return (f"        _cpu.pc_of_current_instruction = {pc}",
+                f"        _b = _busy[q[1]]; _n = _b.get({at}, 0)",
+                f"        if _n < q[3]: _b[{at}] = _n + 1",
+                f"        else: _acc.append(({a}, {kind!r}) + q[2])")
+
     def rd(m):
         i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
         at = f"_c0 + {ds + 1}"
@@ -1786,10 +1796,7 @@ def _inline_internal(body: list, ds: int, es: int) -> list:
             "    if q is None:",
             f"        {v} = rd({a}, {pc})",
             "    else:",
-            f"        _cpu.pc_of_current_instruction = {pc}",
-            f"        _b = _busy[q[1]]; _n = _b.get({at}, 0)",
-            f"        if _n < q[3]: _b[{at}] = _n + 1",
-            f"        else: _acc.append(({a}, {READ!r}) + q[2])",
+            *slot(pc, at, a, READ),
             f"        {v} = q[0][{a} & 1023]"))
 
     def wr(m):
@@ -1802,12 +1809,9 @@ def _inline_internal(body: list, ds: int, es: int) -> list:
             "    if q is None:",
             f"        wr({a}, {v}, {pc})",
             "    else:",
-            f"        _cpu.pc_of_current_instruction = {pc}",
             f"        q[0][{a} & 1023] = ({v}) & 0xFFFFFFFF",
             f"        if {a} in hc: del hc[{a}]",
-            f"        _b = _busy[q[1]]; _n = _b.get({at}, 0)",
-            f"        if _n < q[3]: _b[{at}] = _n + 1",
-            f"        else: _acc.append(({a}, {WRITE!r}) + q[2])",
+            *slot(pc, at, a, WRITE),
             "else:",
             f"    p[{a} & 1023] = {v}",
             f"    if {a} in hc: del hc[{a}]"))

@@ -399,6 +399,9 @@ static inline __attribute__((always_inline)) void ext_take(Timing *t, int64_t s,
  * by the ideal-memory paths that keep the shape (timing_fast, the RPTS NOP batch, timing_sync
  * after idle cycles), and cleared by every other placement.  `record`: fill last_causes and
  * friends (a single step's report; the lean loop has nobody to read them). */
+/* timing_steady takes the fetch's w + 1 bus slots from fs, EXT_READ_CYCLES + w for a one-cycle
+ * read (SPRU031 9), and D starts right after them */
+_Static_assert(EXT_READ_CYCLES == 1, "timing_steady's fetch placement assumes one-cycle reads");
 static inline __attribute__((always_inline)) int64_t timing_steady(
         Timing *t, int base, int flush, int uses, int writes, int w, const Access *x, int ok,
         const int record) {

@@ -512,17 +512,15 @@ class Board:
         values = np.array([b for _, b in items], dtype=np.uint8)
         self._fed.setdefault(uart, []).append((ticks, values))
 
-    def _record_fed_words(self, uart: str, words) -> None:
-        """_record_fed of (time_s, bytes) words (the host end took them: bytes each), a word's
-        tick computed once and repeated for its bytes."""
+    def _record_fed_words(self, uart: str, words, ticks: list[int]) -> None:
+        """_record_fed of (time_s, bytes) words the host end took (bytes each) at their ticks
+        (one per word, as the host end computed them), a word's tick repeated for its bytes."""
         import numpy as np
-        words = [(t, w) for t, w in words if w]
-        if not words:
+        sizes = [len(w) for _, w in words]
+        if not any(sizes):
             return
-        at = self.timebase.ticks_at_or_after
-        ticks = np.repeat(np.array([at(t) for t, _ in words], dtype=np.int64),
-                          [len(w) for _, w in words])
-        values = np.frombuffer(b"".join(w for _, w in words), dtype=np.uint8).copy()
+        ticks = np.repeat(np.array(ticks, dtype=np.int64), sizes)
+        values = np.frombuffer(b"".join(bytes(w) for _, w in words), dtype=np.uint8).copy()
         self._fed.setdefault(uart, []).append((ticks, values))
 
     def received_stream(self, uart: str, until_s: float | None = None) -> SerialStream:
@@ -615,8 +613,7 @@ class Board:
         time)."""
         host = self._uart(uart).host
         if hasattr(host, "feed_words"):
-            host.feed_words(words, where)
-            self._record_fed_words(uart, words)
+            self._record_fed_words(uart, words, host.feed_words(words, where))
         else:
             self.feed(uart, [(t, b) for t, w in words for b in w], where)
 

@@ -15,7 +15,6 @@ peripherals/messages.py, the functions the Python devices use, so both cores rep
 from __future__ import annotations
 
 from fractions import Fraction
-from itertools import repeat
 from operator import le
 
 from emulator.cabi import RP_DEVICE
@@ -46,6 +45,10 @@ SIGNALS = {("ad1671", "busy"): 1, ("ad1671", "dav"): 2, ("ad1671", "otr"): 3,
 PK_LINE, PK_CS, PK_MUX, PK_ADC, PK_IOF = range(1, 6)
 #: a line's parity as devices.c takes it
 PARITY_CODES = {"none": 0, "odd": 1, "even": 2}
+#: bytes fed in time order after those queued (the compass's words) are appended to the compiled
+#: host end's queue; off: the whole queue is handed over again at each feed.  Not a fact of the
+#: board: the same queue with less work (tests/peripherals/test_board.py compares both ways)
+FEED_APPEND = True
 #: device report kinds (RD_*), numbered from emulator.cabi.RP_DEVICE in this order; the numbers
 #: each carries are in report_text
 DEVICE_REPORTS = ("US_RECOVERY", "US_MODE_STOP", "US_SYNC", "US_DATA_WHILE_FULL", "US_OVERRUN",
@@ -96,10 +99,12 @@ class HostView:
         self._tps = pyhost._ticks_per_s
         self._parts: list = []          # (times, values, fe, pe) byte strings read so far
         self._n = 0
-        # (ticks, exact time, feed order, cycle, byte) pushed to C: sorted as tuples, that is by
-        # tick, then exact time, then the order fed (HostTransmitter.feed's stable sort)
+        # what C has still to send, in its order: (ticks, exact time, feed order, cycle, bytes)
+        # records (a fed word one record, its bytes numbered from its feed order on; a byte fed
+        # alone a record of one), sorted as tuples: by tick, then exact time, then the order fed
+        # (HostTransmitter.feed's stable sort); the first `_head` bytes of the first were sent
         self._queue: list = []
-        self._sent: list = []            # the queue as C takes it: (ticks, cycle, byte)
+        self._head = 0
         self._seq = 0
         tx = pyhost.transmitter
         self._tb = tx._tb
@@ -163,14 +168,16 @@ class HostView:
             if not isinstance(b, int) or not 0 <= b < limit:
                 raise SerialFeedError(f"{where}: item {i}: byte {b!r} does not fit "
                                       f"{self.settings.data_bits} data bits")
-            new.append((known[0], known[1], seq, known[2], b))
+            new.append((known[0], known[1], seq, known[2], bytes((b,))))
             seq += 1
         self._seq = seq
         self._push(new)
 
-    def feed_words(self, words, where: str = "feed") -> None:
-        """feed() of (time_s, bytes) pairs, each word's bytes at its time, as one item each."""
+    def feed_words(self, words, where: str = "feed") -> list[int]:
+        """feed() of (time_s, bytes) pairs, each word's bytes at its time, back to back; returns
+        each word's tick (Board records what was fed by tick)."""
         new = []
+        ticks_out = []
         limit = 1 << self.settings.data_bits
         seq = self._seq
         for i, (t0, word) in enumerate(words):
@@ -178,14 +185,16 @@ class HostView:
                 self._seq = seq
                 self.feed([(t0, b) for b in word], where)      # its messages
                 seq = self._seq
+                ticks_out.append(self._time(t0, i, where)[0])
                 continue
             ticks, t, cycle = self._time(t0, i, where)
-            n = len(word)
-            new.extend(zip(repeat(ticks, n), repeat(t, n), range(seq, seq + n), repeat(cycle, n),
-                           word))
-            seq += n
+            ticks_out.append(ticks)
+            if word:
+                new.append((ticks, t, seq, cycle, bytes(word)))
+                seq += len(word)
         self._seq = seq
         self._push(new)
+        return ticks_out
 
     def _time(self, t0, i: int, where: str):
         """(ticks, exact time, cycle) of an item's time, or its SerialFeedError."""
@@ -208,24 +217,34 @@ class HostView:
         return ticks, t, t.numerator * tb.clkin_hz // (2 * t.denominator)
 
     def _push(self, new) -> None:
-        """Merge `new` queue entries with what C has not sent yet and hand the queue over."""
+        """Merge `new` records with what C has not sent yet and hand them over: appended when
+        they come after it in order (the compass's words), else the whole queue sorted again."""
         m = self._board.cpu.m
-        consumed, n, _ = m.board_feed_next(self._i)
-        pending = self._queue[consumed:]
-        sent = self._sent[consumed:]
-        if new:
-            # in order already (the compass's words): C's queue grows by the new items only
-            # (the tuples' compares are quick: a word's bytes share their time objects)
-            ordered = (not pending or pending[-1] <= new[0]) and all(map(le, new, new[1:]))
+        consumed = m.board_feed_next(self._i)[0]
+        q = self._queue
+        k = 0
+        head = self._head + consumed
+        while k < len(q) and head >= len(q[k][4]):
+            head -= len(q[k][4])
+            k += 1
+        pending = q[k:]
+        if not new and FEED_APPEND:
+            if consumed:                 # (C drops what it sent, as a feed would)
+                m.board_feed_append(self._i, consumed, [])
+        elif FEED_APPEND and (not pending or pending[-1] <= new[0]) and \
+                all(map(le, new, new[1:])):
+            m.board_feed_append(self._i, consumed, [(tk, cy, w) for tk, _, _, cy, w in new])
             pending += new
-            if ordered:
-                sent += [(tk, cy, b) for tk, _, _, cy, b in new]
-            else:
-                pending.sort()           # (tuples: no key function per item)
-                sent = [(tk, cy, b) for tk, _, _, cy, b in pending]
+        else:
+            # one record per byte (a byte's order: its word's plus its place), sorted as tuples
+            flat = [(tk, t, sq + j, cy, w[j:j + 1])
+                    for n_, (tk, t, sq, cy, w) in enumerate(pending + new)
+                    for j in range(head if n_ == 0 and pending else 0, len(w))]
+            flat.sort()
+            pending, head = flat, 0
+            m.board_feed(self._i, [(tk, cy, w[0]) for tk, _, _, cy, w in flat])
         self._queue = pending
-        self._sent = sent
-        m.board_feed(self._i, sent)
+        self._head = head
 
 
 class UsartView(_DeviceView):

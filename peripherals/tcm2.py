@@ -68,8 +68,8 @@ DEFAULT_TEMP_C = 20.0
 #: the block's plain words computed at once (Tcm2._plain_words; off: each by _word).  Not a
 #: fact of the compass: the same bytes with less work (tests/peripherals compare both ways)
 WORDS_AT_ONCE = True
-#: words made at a time (5 s at 8 Hz; our choice: per-call costs shared, few made in vain)
-WORDS_AHEAD = 40
+#: words made at a time (50 s at 8 Hz; our choice: the per-block numpy calls shared by many words)
+WORDS_AHEAD = 400
 #: the fields of the output word in order (the manual's standard output)
 FIELDS = "CPRXYZTE"
 

@@ -756,6 +756,60 @@ static PyObject *Pb_feed(PyMachine *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* board_feed of the pending queue grown by words in order, without handing the queue over
+ * again: the `drop` bytes sent since the last feed (what board_feed_next said: checked) leave
+ * the front, then each (ticks, cycle, bytes) word's bytes are appended at its tick and cycle.
+ * The queue is then what board_feed(pending + the words' bytes) would have made it. */
+static PyObject *Pb_feed_append(PyMachine *self, PyObject *args) {
+    SELF_M; NEED_BOARD;
+    int host, drop; PyObject *words;
+    if (!PyArg_ParseTuple(args, "iiO!", &host, &drop, &PyList_Type, &words)) return NULL;
+    HostTx *h = &B->htx[B->hosts[host].tx];
+    if (drop != h->next) {
+        PyErr_Format(PyExc_ValueError, "host end %d: %d fed bytes sent, not %d", host, h->next,
+                     drop);
+        return NULL;
+    }
+    Py_ssize_t nw = PyList_GET_SIZE(words);
+    int64_t add = 0;
+    for (Py_ssize_t i = 0; i < nw; i++) {           /* checked whole before the queue changes */
+        PyObject *w = PyList_GET_ITEM(words, i);
+        if (!PyTuple_Check(w) || PyTuple_GET_SIZE(w) != 3 ||
+                !PyBytes_Check(PyTuple_GET_ITEM(w, 2))) {
+            PyErr_SetString(PyExc_TypeError, "board_feed_append: (ticks, cycle, bytes) words");
+            return NULL;
+        }
+        PyLong_AsLongLong(PyTuple_GET_ITEM(w, 0));
+        PyLong_AsLongLong(PyTuple_GET_ITEM(w, 1));
+        if (PyErr_Occurred()) return NULL;
+        add += PyBytes_GET_SIZE(PyTuple_GET_ITEM(w, 2));
+    }
+    int64_t keep = h->n - h->next, n = keep + add;
+    if (n >= INT32_MAX) return PyErr_NoMemory();
+    if (h->next && keep) {
+        memmove(h->ticks, h->ticks + h->next, (size_t)keep * sizeof(int64_t));
+        memmove(h->cycles, h->cycles + h->next, (size_t)keep * sizeof(int64_t));
+        memmove(h->bytes, h->bytes + h->next, (size_t)keep);
+    }
+    h->ticks = realloc(h->ticks, (size_t)(n + 1) * sizeof(int64_t));
+    h->cycles = realloc(h->cycles, (size_t)(n + 1) * sizeof(int64_t));
+    h->bytes = realloc(h->bytes, (size_t)(n + 1));
+    int64_t k = keep;
+    for (Py_ssize_t i = 0; i < nw; i++) {
+        PyObject *w = PyList_GET_ITEM(words, i);
+        int64_t tk = PyLong_AsLongLong(PyTuple_GET_ITEM(w, 0));
+        int64_t cy = PyLong_AsLongLong(PyTuple_GET_ITEM(w, 1));
+        PyObject *b = PyTuple_GET_ITEM(w, 2);
+        const uint8_t *p = (const uint8_t *)PyBytes_AS_STRING(b);
+        for (Py_ssize_t j = 0, len = PyBytes_GET_SIZE(b); j < len; j++, k++) {
+            h->ticks[k] = tk; h->cycles[k] = cy; h->bytes[k] = p[j];
+        }
+    }
+    h->n = (int)n; h->next = 0;
+    htx_plan(m, B->hosts[host].tx);
+    Py_RETURN_NONE;
+}
+
 static PyObject *Pb_feed_next(PyMachine *self, PyObject *args) {
     SELF_M; NEED_BOARD;
     int host;
@@ -958,6 +1012,7 @@ static PyObject *Pb_device_state(PyMachine *self, PyObject *args) {
     {"board_apply_lines", (PyCFunction)Pb_apply_lines, METH_NOARGS, NULL}, \
     {"board_trace", (PyCFunction)Pb_trace, METH_VARARGS, NULL}, \
     {"board_feed", (PyCFunction)Pb_feed, METH_VARARGS, NULL}, \
+    {"board_feed_append", (PyCFunction)Pb_feed_append, METH_VARARGS, NULL}, \
     {"board_feed_next", (PyCFunction)Pb_feed_next, METH_VARARGS, NULL}, \
     {"board_received", (PyCFunction)Pb_received, METH_VARARGS, NULL}, \
     {"board_leds", (PyCFunction)Pb_leds, METH_VARARGS, NULL}, \

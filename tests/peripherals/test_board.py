@@ -269,6 +269,39 @@ def test_words_fed_in_and_out_of_order_come_back_in_time_order(core):
     assert bytes(s.value for s in r.serial["uart1"]) == b"ABxyCD12Z"
 
 
+def test_words_fed_in_order_leave_the_compiled_queue_a_whole_feed_would(monkeypatch):
+    """The compiled host end's queue grown in place (cboard.FEED_APPEND) against handed over whole
+    at each feed: the machine's whole state the same bytes after every step (the queue, what was
+    sent, the echo), for words in order fed while earlier ones are half sent, an empty word, a
+    word out of order and single bytes."""
+    from emulator import ccore
+    from peripherals import cboard
+    if ccore.unavailable_reason() is not None:
+        pytest.skip("no compiled core")
+    image = assembled("echo.asm", BAUDDIV=16)
+    states = {}
+    for append in (True, False):
+        monkeypatch.setattr(cboard, "FEED_APPEND", append)
+        b = Board(BOARD_FILE, timing=False, core="c")
+        b.load(image)
+        got = []
+        b.feed_words("uart1", [(0.001, b"ABC"), (0.002, b"")])
+        for k, feed in enumerate([
+                lambda: b.feed_words("uart1", [(0.004, b"DE"), (0.004, b"F")]),
+                lambda: b.feed_words("uart1", [(0.0041, b"G")]),
+                lambda: b.feed_words("uart1", [(0.003, b"xy"), (0.020, b"Z")]),
+                lambda: b.feed("uart1", [(0.021, 0x31), (0.0211, 0x32)]),
+                lambda: b.feed_words("uart1", [(0.03, b"HI")])]):
+            b.run(0.0015 + 0.003 * k)               # C has sent part of the queue
+            feed()
+            got.append(b.cpu.m.save_state())
+        r = b.run(0.06)
+        got.append(b.cpu.m.save_state())
+        states[append] = (got, bytes(s.value for s in r.serial["uart1"]))
+    assert states[True][1] == b"ABCDEFGxyZ12HI"
+    assert states[True] == states[False]
+
+
 def test_uart1_rxrdy_drives_int0():
     """[interrupts] INT0 = "uart1.rxrdy": each byte from the PC interrupts the idling CPU, whose
     ISR copies it to the LEDs.  RxRDY rises T + d1 + 989.583 us after the host's start bit at T

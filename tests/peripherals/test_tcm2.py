@@ -294,3 +294,19 @@ def test_words_at_once_are_the_words_one_at_a_time(monkeypatch, mag, fault):
     assert every >= len(ws) and at_once_words < 0.6 * every
     if fault == "none":     # the cases it went through: out of range, no tilt truth, no word
         assert any(b"E002" in w for w in ws) and any(b"E004" in w for w in ws) == mag
+
+
+@pytest.mark.parametrize("mag", [False, True])
+@pytest.mark.parametrize("fault", ["none", "garbage", "field-step"])
+def test_the_words_do_not_depend_on_how_many_are_made_at_a_time(monkeypatch, mag, fault):
+    # WORDS_AHEAD is a cost setting: blocks of 1, 7 and 400 words give the same words at the
+    # same times and the same count of sentences (the noise one stream, the last field carried)
+    def made(ahead):
+        monkeypatch.setattr(tcm2, "WORDS_AHEAD", ahead)
+        spec = tcm2.CompassSpec(fault=fault, fault_start_s=3.0, fault_end_s=6.0)
+        dev = tcm2.Tcm2(spec, _varied_trace(mag))
+        return [dev.words_until(k * 0.7) for k in range(1, 18)], dev.sentences
+    want = made(1)
+    assert sum(len(step) for step in want[0]) > 50
+    assert made(7) == want
+    assert made(400) == want

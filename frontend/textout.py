@@ -32,15 +32,18 @@ def fixed_ns(times) -> np.ndarray:
     t x 10^9 in float64 is within half an ulp of the exact product (an ulp is below 2^-8 up to
     2^44 ns, 4.8 hours), so rounding it to an integer is the exact decimal rounding unless its
     fraction lies within half an ulp of one half; those few (within a whole ulp: a margin, and
-    anything past 2^44 ns) go through Python's own formatting."""
+    anything past 2^44 ns) are rounded exactly from the float's own ratio, as "{:.9f}" does: to
+    the nearest, a tie to the even one (a tie needs a dyadic time, e.g. 2^-10 s)."""
     t = _seconds(times)
     x = t * 1e9
     n = np.rint(x)
     frac = x - np.floor(x)
     doubt = (np.abs(frac - 0.5) <= np.spacing(x)) | (x >= 2.0 ** 44)
     out = n.astype(np.int64)
-    for i in np.flatnonzero(doubt):
-        out[i] = int("{:.9f}".format(float(t[i])).replace(".", ""))
+    for i, v in zip(np.flatnonzero(doubt).tolist(), t[doubt].tolist()):
+        num, den = v.as_integer_ratio()
+        q, r = divmod(num * 1_000_000_000, den)
+        out[i] = q + (2 * r > den or 2 * r == den and q & 1)
     return out
 
 

@@ -12,6 +12,8 @@ def _times():
         rng.uniform(0, 1e-6, 2000),
         np.array([0.0, 1e-9, 5e-10, 1.5e-9, 2.5e-9, 0.0499, 0.049739583, 10800.0,
                   np.nextafter(0.5, 1), np.nextafter(0.5, 0), 0.1, 0.2, 0.3, 1 / 3]),
+        # exact ties (dyadic times: k x 2^-10 s is a whole number of ns and a half when k is odd)
+        np.arange(1, 400, 2) / 1024.0, np.arange(1, 50, 2) / 2048.0 + 7000.0,
         # products x 1e9 that land next to one half (where the fast rounding would be unsure)
         (np.arange(1, 3000) + 0.5) / 1e9,
         (np.arange(1, 3000) * 104167 + 0.5) / 1e9,

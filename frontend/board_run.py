@@ -511,10 +511,15 @@ def truth_at(trace, times):
     # a window of the trace at a time (the same numbers as over the whole trace: each time is
     # interpolated between the same two samples), its pages given back behind it, so an hours
     # long trace's truth is never all in memory
+    cols = [trace.t, *(trace.columns[c] for c in ATTITUDE_COLUMNS)]
+    for a in cols:                              # a pass from the first row: released behind it
+        release_rows(a, 0, rewind=True)
     k0 = 0
     while k0 < len(t):
         k1 = min(len(t), k0 + TRUTH_WINDOW_TIMES)
         lo = max(int(np.searchsorted(trace.t, t[k0:k1].min(), side="right")) - 2, 0)
+        for a in cols:
+            release_rows(a, lo)
         hi = min(int(np.searchsorted(trace.t, t[k0:k1].max(), side="right")) + 2, n)
         tw = np.asarray(trace.t[lo:hi], dtype=np.float64)
         tk = t[k0:k1]
@@ -535,9 +540,8 @@ def truth_at(trace, times):
                 v = np.interp(tk, tw, col)
             out[c][k0:k1] = v
         k0 = k1
-    for c in ATTITUDE_COLUMNS:                 # after the run: from the first row again
-        release_rows(trace.columns[c], n, rewind=True)
-    release_rows(trace.t, n, rewind=True)
+    for a in cols:                              # and whoever reads on: from the first row
+        release_rows(a, n, rewind=True)
     return out
 
 
@@ -668,6 +672,10 @@ def plot_series(run: BoardRun) -> dict:
             "clock_hz": run.report["clock_hz"], "budget_cycles": run.report["budget_cycles"]}
 
 
+#: bytes placed at a time when serial_table merges the streams (bounds its temporary arrays)
+MERGE_CHUNK = 1 << 20
+
+
 def serial_table(result, inbound: bool = False):
     """Every byte the hosts decoded, in time order (ties by UART name, then as decoded: what
     sorted(..., key=(time, uart)) gives): (times, uarts, which, values) with `uarts` the stream
@@ -689,14 +697,34 @@ def serial_table(result, inbound: bool = False):
             [b.parity_error for b in s]))
     if not streams:
         return np.zeros(0), [], np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint8)
-    # concatenated in name order, then a stable sort by time: ties by name, then as decoded
-    # (a 3-hour run's 15 M bytes: no second key array, one-byte stream numbers)
+    # a stable sort by time of the streams in name order: ties by name, then as decoded
     by_name = sorted(range(len(uarts)), key=lambda k: uarts[k])
-    times = np.concatenate([streams[k].times for k in by_name])
-    which = np.concatenate([np.full(len(streams[k]), k, dtype=np.int16) for k in by_name])
-    values = np.concatenate([streams[k].values for k in by_name])
-    order = np.argsort(times, kind="stable")
-    return times[order], uarts, which[order], values[order]
+    ts = [np.asarray(streams[k].times, dtype=np.float64) for k in by_name]
+    if not all(len(t) < 2 or not (t[1:] < t[:-1]).any() for t in ts):
+        times = np.concatenate(ts)
+        which = np.concatenate([np.full(len(streams[k]), k, dtype=np.int16) for k in by_name])
+        values = np.concatenate([streams[k].values for k in by_name])
+        order = np.argsort(times, kind="stable")
+        return times[order], uarts, which[order], values[order]
+    # each stream in time order already (decoded so): merged by positions instead, with no
+    # sort and no index array of the whole (a 3-hour run's 12 M bytes: a few hundred MB less).
+    # Byte e of the j-th stream lands after its own predecessors, the earlier-named streams'
+    # bytes at or before its time and the later-named ones' before it.
+    n = sum(map(len, ts))
+    times = np.empty(n, dtype=np.float64)
+    which = np.empty(n, dtype=np.int16)
+    values = np.empty(n, dtype=np.uint8)
+    for j, k in enumerate(by_name):
+        for lo in range(0, len(ts[j]), MERGE_CHUNK):
+            part = ts[j][lo:lo + MERGE_CHUNK]
+            pos = np.arange(lo, lo + len(part), dtype=np.int64)
+            for i, other in enumerate(ts):
+                if i != j:
+                    pos += np.searchsorted(other, part, side="right" if i < j else "left")
+            times[pos] = part
+            which[pos] = k
+            values[pos] = streams[k].values[lo:lo + MERGE_CHUNK]
+    return times, uarts, which, values
 
 
 def _fmt_column(values) -> list[str]:
@@ -707,6 +735,11 @@ def _fmt_column(values) -> list[str]:
     bits, which = np.unique(v.view(np.int64), return_inverse=True)    # -0.0 apart from 0.0
     table = [_fmt(x) for x in bits.view(np.float64).tolist()]
     return list(map(table.__getitem__, which.tolist()))
+
+
+#: frames.csv lines built at a time (a line is some twenty Python strings until it is joined:
+#: our choice bounds them to a few MB)
+FRAME_BLOCK_LINES = 1 << 13
 
 
 def _write_atomic(path: Path, data) -> None:
@@ -766,8 +799,8 @@ def write_outputs(out: Path, run: BoardRun, summary_text: str) -> None:
         full = {name: _column(frames, name) for name in ("t", *FIELD_NAMES, "status",
                                                           "compass")} if n else {}
         measured = np.asarray(measured_times(run, frames), dtype=np.float64) if n else None
-        for lo in range(0, n, textout.BLOCK_LINES):
-            hi = min(n, lo + textout.BLOCK_LINES)
+        for lo in range(0, n, FRAME_BLOCK_LINES):
+            hi = min(n, lo + FRAME_BLOCK_LINES)
             cols = [textout.fixed9_strings(full["t"][lo:hi]),
                     textout.fixed9_strings(measured[lo:hi]),
                     *(_fmt_column(full[name][lo:hi]) for name in FIELD_NAMES),

@@ -71,7 +71,9 @@ def ints(values) -> _Part:
 
 def labels(names, index) -> _Part:
     """A column of text chosen per line: names[index[i]] (ASCII names)."""
-    idx = np.asarray(index, dtype=np.int64)
+    idx = np.asarray(index)
+    if idx.dtype.kind not in "iu":          # (an integer index is kept as it is: no copy)
+        idx = idx.astype(np.int64)
     table = [str(n).encode("ascii") for n in names]
     if idx.size and (idx.min() < 0 or idx.max() >= len(table)):
         raise ValueError("labels: index out of range")

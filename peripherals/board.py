@@ -535,15 +535,23 @@ class Board:
             return SerialStream(uart, [], [], [], [])
         ticks = np.concatenate([p[0] for p in parts])
         values = np.concatenate([p[1] for p in parts])
-        order = np.argsort(ticks, kind="stable")
-        ticks, values = ticks[order], values[order]
+        if (ticks[1:] < ticks[:-1]).any():      # (fed in order, as the compass's are: kept)
+            order = np.argsort(ticks, kind="stable")
+            ticks, values = ticks[order], values[order]
         st = self._uart(uart).host.settings
         cell = self.timebase.per(int(st.baud), "host baud")
         length = (1 + st.data_bits + (st.parity != "none")) * cell + stop_length(cell,
                                                                                st.stop_bits)
         # end_i = max(start_i, end_(i-1)) + length: a running maximum after removing i x length
+        # (in place: a 3-hour run's compass sends 4 M bytes)
         k = np.arange(len(ticks), dtype=np.int64)
-        ends = np.maximum.accumulate(ticks - k * length) + (k + 1) * length
+        k *= length
+        ends = ticks
+        ends -= k
+        np.maximum.accumulate(ends, out=ends)
+        k += length
+        ends += k
+        del k
         times = ends / self.timebase.ticks_per_s
         if until_s is not None:                  # only what ended by then (as the host ends)
             keep = ends <= self.timebase.ticks_of_cycle(self.sched.cycles(until_s))

@@ -60,6 +60,7 @@ def broad_run():
 @pytest.mark.parametrize("block", [textout.BLOCK_LINES, 7])
 def test_long_files_match_the_reference_writer(broad_run, tmp_path, monkeypatch, block):
     monkeypatch.setattr(textout, "BLOCK_LINES", block)
+    monkeypatch.setattr(br, "FRAME_BLOCK_LINES", min(block, br.FRAME_BLOCK_LINES))
     br.write_outputs(tmp_path, broad_run, "summary")
     want = reference_files(broad_run)
     assert b",," in want["frames.csv"]              # the trace's truth has gaps: empty cells
@@ -77,3 +78,34 @@ def test_output_replaces_a_symlink_instead_of_following_it(broad_run, tmp_path):
     br.write_outputs(out, broad_run, "summary")
     assert victim.read_text() == "keep me"
     assert not (out / "summary.txt").is_symlink()
+
+
+@pytest.mark.parametrize("unsorted,chunk", [(False, 1 << 20), (False, 7), (True, 1 << 20)])
+def test_serial_table_is_the_stable_sort_by_time_then_uart(monkeypatch, unsorted, chunk):
+    # the reference: Python's sorted() of (time, stream name, place in its stream); streams with
+    # many equal times within and across them (and, unsorted, one out of time order: the sort)
+    import types
+
+    import numpy as np
+
+    from peripherals.board import SerialStream
+    rng = np.random.default_rng(5)
+    monkeypatch.setattr(br, "MERGE_CHUNK", chunk)
+
+    def stream(name, n):
+        t = np.sort(rng.integers(0, 40, n)) / 8.0
+        if unsorted and name == "uart2":
+            t = t[::-1].copy()
+        return SerialStream(name, t, rng.integers(0, 256, n), np.zeros(n), np.zeros(n))
+    result = types.SimpleNamespace(
+        serial={"uart2": stream("uart2", 300), "uart1": stream("uart1", 500)},
+        received={"uart2": stream("uart2", 200), "uart1": stream("uart1", 1)})
+    times, uarts, which, values = br.serial_table(result, inbound=True)
+    table = {**{(n, "out"): s for n, s in result.serial.items()},
+             **{(n, "in"): s for n, s in result.received.items()}}
+    want = sorted(((float(t), name, i, int(v)) for name, s in table.items()
+                   for i, (t, v) in enumerate(zip(s.times, s.values))),
+                  key=lambda r: (r[0], r[1]))
+    got = [(t, uarts[w], int(v)) for t, w, v in zip(times.tolist(), which.tolist(), values)]
+    assert got == [(t, name, v) for t, name, _, v in want]
+    assert len(got) == 1001

@@ -244,8 +244,21 @@ class Bus:
             del self.code_cache[a]
 
     def load(self, address: int, words) -> None:
-        for k, w in enumerate(words):
-            self.poke(address + k, w)
+        """poke() of consecutive words from `address`, a region's run of them checked once."""
+        n = len(words)
+        k = 0
+        while k < n:
+            a = (address + k) & ADDRESS_MASK
+            r = self.region_at(a)
+            if r is None or r.device is not None or self.backend is None:
+                self.poke(a, words[k])          # (its checks and messages; the pages' upkeep)
+                k += 1
+                continue
+            run = min(n - k, r.end - a + 1)
+            poke = self.backend.poke
+            for j in range(run):
+                poke(a + j, words[k + j] & WORD_MASK)
+            k += run
 
     # -- slow path ------------------------------------------------------------------------------
     def _pc(self):

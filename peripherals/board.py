@@ -473,19 +473,20 @@ class Board:
         for s in image.sections:
             if s.bss:
                 continue
-            r = None
-            for k, w in enumerate(s.words):
+            k = 0
+            while k < len(s.words):             # a memory's run of the section's words at once
                 a = s.address + k
-                if r is None or not r.start <= (a & ADDRESS_MASK) <= r.end:
-                    r = self.bus.region_at(a & ADDRESS_MASK)
+                r = self.bus.region_at(a & ADDRESS_MASK)
                 if r is None or r.device is not None:
                     where = "no memory" if r is None or r.name == "unmapped" else r.name
                     raise BoardError(f"{image.source}: section {s.name}: word {k} at 0x{a:06X} "
                                      f"is not in a memory of board {self.spec.name} ({where})")
+                run = min(len(s.words) - k, r.end - (a & ADDRESS_MASK) + 1)
                 try:
-                    self.bus.poke(a, w)
+                    self.bus.load(a & ADDRESS_MASK, s.words[k:k + run])
                 except BusError as e:
                     raise BoardError(f"{image.source}: section {s.name}: {e}") from None
+                k += run
 
     def feed(self, uart: str, items, where: str = "feed") -> None:
         """Bytes the far end of `uart` sends: (time_s, byte) pairs."""

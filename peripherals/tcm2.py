@@ -68,7 +68,10 @@ DEFAULT_TEMP_C = 20.0
 #: the block's plain words computed at once (Tcm2._plain_words; off: each by _word).  Not a
 #: fact of the compass: the same bytes with less work (tests/peripherals compare both ways)
 WORDS_AT_ONCE = True
-#: words made at a time (50 s at 8 Hz; our choice: the per-block numpy calls shared by many words)
+#: words made at a time: WORDS_FIRST, then twice as many each time up to WORDS_AHEAD (5 s, then
+#: up to 50 s at 8 Hz; our choice: a short run makes few in vain, a long one shares the per-block
+#: numpy calls among many words)
+WORDS_FIRST = 40
 WORDS_AHEAD = 400
 #: the fields of the output word in order (the manual's standard output)
 FIELDS = "CPRXYZTE"
@@ -155,6 +158,7 @@ class Tcm2:
         self._k = 0                         # the next word to make
         self._ahead: list = []              # words made, not all handed out: from _i on
         self._i = 0
+        self._block = 0                     # words made last time (WORDS_FIRST, WORDS_AHEAD)
         self._period = Fraction(1, int(spec.rate_hz))
         self._startup = Fraction(str(spec.startup_s))
         self._latency = Fraction(str(spec.latency_s))
@@ -182,7 +186,7 @@ class Tcm2:
 
     def words_until(self, t_end: float) -> list[tuple[Fraction, bytes]]:
         """bytes_until by word: (time, the word's bytes), each word not empty.  The words are
-        made WORDS_AHEAD at a time (numpy over their sample times; the same values however the
+        made a block at a time (WORDS_FIRST, WORDS_AHEAD) (numpy over their sample times; the same values however the
         run is cut: the noise is one stream, the words one sequence) and handed out as they fall
         due."""
         if self.trace is None:
@@ -191,7 +195,8 @@ class Tcm2:
         t_end = Fraction(t_end)             # exact, as comparing with the float is; converted once
         while True:
             if self._i == len(self._ahead):
-                self._ahead, self._i = self._make_words(WORDS_AHEAD), 0
+                self._block = min(WORDS_AHEAD, max(WORDS_FIRST, 2 * self._block))
+                self._ahead, self._i = self._make_words(self._block), 0
                 if not self._ahead:
                     return out
             t_send, word, is_sentence = self._ahead[self._i]

@@ -299,14 +299,17 @@ def test_words_at_once_are_the_words_one_at_a_time(monkeypatch, mag, fault):
 @pytest.mark.parametrize("mag", [False, True])
 @pytest.mark.parametrize("fault", ["none", "garbage", "field-step"])
 def test_the_words_do_not_depend_on_how_many_are_made_at_a_time(monkeypatch, mag, fault):
-    # WORDS_AHEAD is a cost setting: blocks of 1, 7 and 400 words give the same words at the
-    # same times and the same count of sentences (the noise one stream, the last field carried)
-    def made(ahead):
+    # WORDS_FIRST and WORDS_AHEAD are cost settings: blocks of 1, of 7, of 3 growing to 20 and
+    # of 400 words give the same words at the same times and the same count of sentences (the
+    # noise one stream, the last field carried)
+    def made(ahead, first=None):
         monkeypatch.setattr(tcm2, "WORDS_AHEAD", ahead)
+        monkeypatch.setattr(tcm2, "WORDS_FIRST", ahead if first is None else first)
         spec = tcm2.CompassSpec(fault=fault, fault_start_s=3.0, fault_end_s=6.0)
         dev = tcm2.Tcm2(spec, _varied_trace(mag))
         return [dev.words_until(k * 0.7) for k in range(1, 18)], dev.sentences
     want = made(1)
     assert sum(len(step) for step in want[0]) > 50
     assert made(7) == want
+    assert made(20, 3) == want
     assert made(400) == want

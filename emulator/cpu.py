@@ -149,6 +149,23 @@ _ATTENTION_NAMES = frozenset({"wreg", "dly", "rpts_", "rptb_", "idle_", "reti_",
 #: rpts_nop_batch).  Not a hardware fact: the same cycles with less work (off: one _step each;
 #: tests/emulator/test_timing_steady.py runs programs both ways)
 RPTS_NOP_BATCH = True
+#: the timed loop's steady path keeps the model's state for a run of steady instructions in
+#: locals (the external bus cycles its fetches took, the last one's stages) and tells the model
+#: when the run ends: before anything else reads or changes the model (a device access, cost(),
+#: a prune, a superblock, the loop's end).  Not a hardware fact: the same state with less work
+#: (the instance's lazy_steady; off: stored per instruction; tests/emulator/test_superblocks.py
+#: runs programs both ways)
+LAZY_STEADY = True
+#: the timed loop gives an instruction whose only access is its external fetch, outside the
+#: steady shape, to TimingModel.place_fetch (the model's _place for that case, without its access
+#: loop).  Not a hardware fact: the same placement with less work (the instance's
+#: place_fetch_only; off: _place; tests/emulator/test_superblocks.py runs programs both ways)
+PLACE_FETCH_ONLY = True
+#: timed handlers read and write whole pages of plain internal RAM themselves and record the
+#: access for the timing model as CPU._rd_t/_wr_t would (_inline_timed).  Not a hardware fact:
+#: the same accesses without the call (the instance's inline_ram; off: _rd_t/_wr_t;
+#: tests/emulator/test_superblocks.py runs programs both ways)
+INLINE_TIMED_RAM = True
 #: after a call for attention the hot loops go on by themselves when run() would start them again
 #: at once (CPU._resume; the instance's resume_after_attention).  Not a hardware fact: the same
 #: run without the way out and in (off: the loop ends; tests/emulator/test_timing_steady.py)
@@ -276,6 +293,9 @@ class CPU:
         self._tpages: list = [None] * NUM_PAGES    # timed mode: page -> (wait, external) cache
         self._rpts_first = False          # RPTS: the repeated instruction not yet fetched
         self.rpts_nop_batch = RPTS_NOP_BATCH
+        self.lazy_steady = LAZY_STEADY
+        self.place_fetch_only = PLACE_FETCH_ONLY
+        self._inline_ram = INLINE_TIMED_RAM
         self.resume_after_attention = RESUME_AFTER_ATTENTION
         self._fast_mode = False           # the timed loop charges the current instruction itself
         self._placed: list = []           # its internal slots taken directly (see _place)
@@ -352,6 +372,16 @@ class CPU:
         self._blk_seen.clear()
         self._ns = self._namespace(observed=bool(self._observers))
         self._attention()
+
+    @property
+    def inline_ram(self) -> bool:
+        """Whether timed handlers access plain internal RAM inline (INLINE_TIMED_RAM)."""
+        return self._inline_ram
+
+    @inline_ram.setter
+    def inline_ram(self, on: bool) -> None:
+        self._inline_ram = bool(on)
+        self.code.clear()
 
     # -- the timing model ---------------------------------------------------------------------
     @property
@@ -802,12 +832,18 @@ class CPU:
         acc.clear()
         prof = self.profile
         pc = self.pc
-        cyc = start = self.cycles
-        n = 0
-        n_slow = 0                  # instructions timed by the model or the steady path
-        c_slow = 0                  # and their cycles
+        cyc = self.cycles
+        n_fast = 0                  # instructions charged here at their base cycles
+        c_fast = 0                  # and their cycles
+        n_other = 0                 # instructions timed by the model
         n_flush = 0                 # flushing instructions charged here (their branch cycles)
         s_n = s_base = s_branch = s_wait = 0     # the steady path's instructions and causes
+        # the steady path's lazy model state (LAZY_STEADY): lz >= 0 while the model has not been
+        # told yet of the external bus cycles lz .. ld - 1 the fetches took and of the last
+        # steady instruction's stages (D at ld, R at ld + 1, E at ld + 2, ends at lee)
+        lazy = self.lazy_steady
+        lz = ld = lee = -1
+        fromkeys = dict.fromkeys
         if model._ee != cyc:
             model.sync(cyc)
         fast = self._fast_mode = model.canonical()
@@ -816,15 +852,147 @@ class CPU:
         blocks = self._block_table(True, prof) if self.superblocks and use_steady else None
         block_at = self._block_at
         ones = itertools.repeat(1)
+        inner = lazy and blocks is None
+        # (use_steady: notes off)
+        fetch_only = self.place_fetch_only and use_steady
+        place_fetch = model.place_fetch
+        prune_mask = PRUNE_EVERY - 1
         try:
             while cyc < lim[0]:
-                pnpc = -1
+                pnpc = -1               # -2: the entry is fetched; >= 0: its handler ran, npc
                 done = False
+                if inner and steady and not cache.enabled:
+                    # the steady path's own loop (LAZY_STEADY): the steady path below, for one
+                    # instruction after another while the shape holds; an instruction it may not
+                    # place goes on below (its handler run, pnpc its next PC), as does one whose
+                    # fetch is not external (pnpc -2)
+                    fm0 = self._fast_mode
+                    self._fast_mode = False
+                    # the pending bus cycles end where this instruction's fetch starts (each
+                    # instruction placed here keeps it so: see the flush below)
+                    fresh = lz < 0
+                    if fresh:
+                        lz = cyc - 2
+                    elif ld != cyc - 2:
+                        ext.update(fromkeys(range(lz, ld), 1))
+                        lz = cyc - 2
+                    n0 = s_n
+                    while cyc < lim[0]:
+                        try:
+                            h, c, u, w, slow, x = hc[pc]
+                        except KeyError:
+                            h, c, u, w, slow, x = compile_(pc)
+                        rdy = x[4]
+                        if rdy < 0:
+                            pnpc = -2
+                            if s_n == n0:
+                                self._fast_mode = fm0   # as it was for the loop below
+                            break
+                        sched.now = cyc
+                        npc = h()
+                        if cache.enabled:
+                            pnpc = npc
+                            break
+                        wt = model._wtab[rdy]
+                        ds = cyc + wt - 1                       # D starts (fs + w + 1)
+                        if u and ready[u] > ds:
+                            pnpc = npc
+                            break
+                        if acc:
+                            if len(acc) > 1:
+                                pnpc = npc
+                                break
+                            a = acc[0]
+                            if a[3]:
+                                pnpc = npc
+                                break
+                            res = block_of_page[a[0] >> PAGE_BITS]
+                            if res >= 0:
+                                at = ds + 1 if a[1] == READ else ds + 2     # R / E
+                                b = busy[res]
+                                k = b.get(at, 0)
+                                if k < capacity[res]:
+                                    b[at] = k + 1
+                                else:
+                                    pnpc = npc
+                                    break
+                            acc.clear()
+                        ld = ds
+                        base = x[2]
+                        if x[3]:
+                            if npc != pc + 1 or untaken_flushes:
+                                lee = ds + 1 + base
+                                model._fetch_after = lee - FLUSH_REFILL
+                                sbr = x[6]
+                                s_base += base - sbr
+                                s_branch += sbr
+                                if base > 1:
+                                    # the next fetch starts at lee - 2, after a gap
+                                    ext.update(fromkeys(range(lz, ds), 1))
+                                    lz = lee - 2
+                            else:
+                                base = 1
+                                lee = ds + 2
+                                s_base += 1
+                        else:
+                            lee = ds + 1 + base
+                            s_base += base
+                            if base != 1:
+                                steady = fast = False
+                        if w:
+                            for m in w:
+                                ready[m] = lee + 1
+                        c = wt + base
+                        s_n += 1
+                        s_wait += wt
+                        if not s_n & prune_mask:
+                            ext.update(fromkeys(range(lz, ld), 1))
+                            model._ext_hw = ld - 1
+                            model._d_prev = ld
+                            model._r_prev = ld + 1
+                            model._e_prev = ld + 2
+                            model._ee = lee
+                            model._prune()
+                            lz = lee - 2
+                            fresh = False
+                            n0 = -1
+                        cyc += c
+                        if prof is not None:
+                            prof[pc] = prof.get(pc, 0) + c
+                        if npc == re1 and pc == re_ or not lim[0]:
+                            # the block end, as below
+                            if lim[0] or r[21] & 0x100 and pc == r[26] & 0xFFFFFF and \
+                                    npc == pc + 1:
+                                rc = (r[27] - 1) & 0xFFFFFFFF
+                                r[27] = rc
+                                if rc < 0x80000000:
+                                    npc = r[25] & 0xFFFFFF
+                                else:
+                                    r[21] &= ~0x100
+                                    re_ = re1 = -5
+                            if not lim[0]:
+                                limit = lim[0] = self._resume(limit, cyc)
+                                re_, re1 = self._block_end()
+                        pc = npc
+                        if not steady:
+                            break
+                    if fresh and s_n == n0:
+                        lz = -1                 # none placed: nothing pending
+                    if pnpc == -1:
+                        continue
                 if blocks is not None and steady and not cache.enabled:
                     # a superblock (SUPERBLOCKS, _block): its instructions in the steady shape
                     # are placed by its prefix table, as the steady path below would one by one
                     b = block_at(blocks, pc, re_, True, prof)
                     if b is not None:
+                        if lz >= 0:
+                            ext.update(fromkeys(range(lz, ld), 1))
+                            model._ext_hw = ld - 1
+                            model._d_prev = ld
+                            model._r_prev = ld + 1
+                            model._e_prev = ld + 2
+                            model._ee = lee
+                            lz = -1
                         self._fast_mode = False
                         err = None
                         try:
@@ -849,9 +1017,6 @@ class CPU:
                                     model._fetch_after = cyc - FLUSH_REFILL
                                 for m, o in t[5]:
                                     ready[m] = c0 + o
-                                n += j
-                                n_slow += j
-                                c_slow += t[0]
                                 s_base += t[6]
                                 s_branch += t[7]
                                 s_wait += t[8]
@@ -872,13 +1037,21 @@ class CPU:
                                 pc = b[4][j - 1]
                                 done = True
                 if not done:
-                    if pnpc < 0:
+                    if pnpc == -1:
                         try:
                             h, c, u, w, slow, x = hc[pc]
                         except KeyError:
                             h, c, u, w, slow, x = compile_(pc)
                     sched.now = cyc
                     if fast and not slow and not (u and ready[u] >= cyc):
+                        if lz >= 0:
+                            ext.update(fromkeys(range(lz, ld), 1))
+                            model._ext_hw = ld - 1
+                            model._d_prev = ld
+                            model._r_prev = ld + 1
+                            model._e_prev = ld + 2
+                            model._ee = lee
+                            lz = -1
                         npc = h()
                         if acc:
                             # an access the model must time (external, or a full internal slot)
@@ -887,14 +1060,15 @@ class CPU:
                             acc.clear()
                             fast = self._fast_mode = model.canonical()
                             steady = False          # asked again after the next cost()
-                            n_slow += 1
-                            c_slow += c
+                            n_other += 1
                         else:
                             if w:
                                 for m in w:
                                     ready[m] = cyc + c + 1
                             if c > 1:
                                 n_flush += 1
+                            n_fast += 1
+                            c_fast += c
                     else:
                         # the model times it: a slow fetch, a register stall, a non-canonical
                         # pipeline
@@ -932,17 +1106,24 @@ class CPU:
                             if acc:
                                 acc.clear()
                             base = x[2]
-                            for k in range(cyc - 2, ds):
-                                ext[k] = 1                  # the bus is free after _ext_hw
-                            model._ext_hw = ds - 1
+                            if not lazy:
+                                for k in range(cyc - 2, ds):
+                                    ext[k] = 1              # the bus is free after _ext_hw
+                                model._ext_hw = ds - 1
+                            elif lz < 0:
+                                lz = cyc - 2
+                            elif ld != cyc - 2:
+                                # not adjacent to the cycles pending (after a flush): those first
+                                ext.update(fromkeys(range(lz, ld), 1))
+                                lz = cyc - 2
                             if x[3]:
                                 # a flushing instruction: as cost(), a condition found false may
                                 # leave it one unflushed cycle (untaken_branch_flushes)
                                 if npc != pc + 1 or untaken_flushes:
                                     ee = es + base - 1
                                     model._fetch_after = ee - FLUSH_REFILL
-                                    sb, sbr = base_split(base, True)
-                                    s_base += sb
+                                    sbr = x[6]
+                                    s_base += base - sbr
                                     s_branch += sbr
                                     fast = True
                                 else:
@@ -954,10 +1135,14 @@ class CPU:
                                 ee = es + base - 1
                                 s_base += base
                                 fast = steady = base == 1
-                            model._d_prev = ds
-                            model._r_prev = ds + 1
-                            model._e_prev = es
-                            model._ee = ee
+                            if lazy:
+                                ld = ds
+                                lee = ee
+                            else:
+                                model._d_prev = ds
+                                model._r_prev = ds + 1
+                                model._e_prev = es
+                                model._ee = ee
                             if w:
                                 for m in w:
                                     ready[m] = ee + 1
@@ -965,62 +1150,89 @@ class CPU:
                             s_n += 1
                             s_wait += wt
                             if not s_n & (PRUNE_EVERY - 1):
+                                if lz >= 0:
+                                    ext.update(fromkeys(range(lz, ld), 1))
+                                    model._ext_hw = ld - 1
+                                    model._d_prev = ld
+                                    model._r_prev = ld + 1
+                                    model._e_prev = ld + 2
+                                    model._ee = lee
+                                    lz = -1
                                 model._prune()
-                        elif xr is not None:
-                            # one external read (a device): _place's arithmetic for it on the
-                            # free bus: the fetch as above, the read at R = ds + 1 for 1 + r
-                            # cycles (r its wait states), E after it; cost w + r + base, w + r
-                            # of it "wait"; the pipeline leaves the steady shape (the next
-                            # fetch waits for the bus)
-                            acc.clear()
-                            wr_ = model._wtab[xr[2]]
-                            for k in range(cyc - 2, ds):
-                                ext[k] = 1
-                            rs = ds + 1
-                            r_end = rs + wr_
-                            for k in range(rs, rs + EXT_READ_CYCLES + wr_):
-                                ext[k] = 1
-                            model._ext_hw = model._last_ext_read_end = r_end
-                            base = x[2]
-                            ee = r_end + base
-                            model._d_prev = ds
-                            model._r_prev = rs
-                            model._e_prev = r_end + 1
-                            model._ee = ee
-                            if w:
-                                for m in w:
-                                    ready[m] = ee + 1
-                            c = ee - cyc
-                            s_n += 1
-                            s_base += base
-                            s_wait += wt + wr_
-                            if not s_n & (PRUNE_EVERY - 1):
-                                model._prune()
-                            fast = self._fast_mode = model.canonical()
-                            steady = model.steady_shape()
                         else:
-                            fetch = x[1]
-                            if fetch is not None:
-                                acc.append(fetch)
-                            if model._ee != cyc:
-                                model.sync(cyc)
-                            if use_steady:
-                                # cost() without its lookups and causes dict (TimingModel._place
-                                # lean)
+                            if lz >= 0:
+                                ext.update(fromkeys(range(lz, ld), 1))
+                                model._ext_hw = ld - 1
+                                model._d_prev = ld
+                                model._r_prev = ld + 1
+                                model._e_prev = ld + 2
+                                model._ee = lee
+                                lz = -1
+                            if xr is not None:
+                                # one external read (a device): _place's arithmetic for it on the
+                                # free bus: the fetch as above, the read at R = ds + 1 for 1 + r
+                                # cycles (r its wait states), E after it; cost w + r + base, w + r
+                                # of it "wait"; the pipeline leaves the steady shape (the next
+                                # fetch waits for the bus)
+                                acc.clear()
+                                wr_ = model._wtab[xr[2]]
+                                for k in range(cyc - 2, ds):
+                                    ext[k] = 1
+                                rs = ds + 1
+                                r_end = rs + wr_
+                                for k in range(rs, rs + EXT_READ_CYCLES + wr_):
+                                    ext[k] = 1
+                                model._ext_hw = model._last_ext_read_end = r_end
+                                base = x[2]
+                                ee = r_end + base
+                                model._d_prev = ds
+                                model._r_prev = rs
+                                model._e_prev = r_end + 1
+                                model._ee = ee
+                                if w:
+                                    for m in w:
+                                        ready[m] = ee + 1
+                                c = ee - cyc
+                                s_n += 1
+                                s_base += base
+                                s_wait += wt + wr_
+                                if not s_n & (PRUNE_EVERY - 1):
+                                    model._prune()
+                                fast = self._fast_mode = model.canonical()
+                                steady = model.steady_shape()
+                            elif fetch_only and not acc and x[4] >= 0 and not cache.enabled:
+                                # its fetch its only access (TimingModel.place_fetch)
+                                if model._ee != cyc:
+                                    model.sync(cyc)
                                 flush = x[3]
                                 if flush and npc == pc + 1 and not untaken_flushes:
-                                    c = place(1, False, u, x[5], acc, "", True)[0]
+                                    c = place_fetch(1, False, u, x[5], x[4])
                                 else:
-                                    c = place(x[2], flush, u, x[5], acc, "", True)[0]
+                                    c = place_fetch(x[2], flush, u, x[5], x[4])
+                                fast = self._fast_mode = model.canonical()
+                                steady = model.steady_shape()
+                                n_other += 1
                             else:
-                                c = cost(x[0], pc, acc, npc != pc + 1)[0]
-                            acc.clear()
-                            fast = self._fast_mode = model.canonical()
-                            steady = use_steady and model.steady_shape()
-                        n_slow += 1
-                        c_slow += c
+                                fetch = x[1]
+                                if fetch is not None:
+                                    acc.append(fetch)
+                                if model._ee != cyc:
+                                    model.sync(cyc)
+                                if use_steady:
+                                    # cost() without its lookups and causes dict (TimingModel._place
+                                    # lean)
+                                    flush = x[3]
+                                    if flush and npc == pc + 1 and not untaken_flushes:
+                                        c = place(1, False, u, x[5], acc, "", True)[0]
+                                    else:
+                                        c = place(x[2], flush, u, x[5], acc, "", True)[0]
+                                else:
+                                    c = cost(x[0], pc, acc, npc != pc + 1)[0]
+                                acc.clear()
+                                fast = self._fast_mode = model.canonical()
+                                steady = use_steady and model.steady_shape()
+                                n_other += 1
                     cyc += c
-                    n += 1
                     if prof is not None:
                         prof[pc] = prof.get(pc, 0) + c
                 if npc == re1 and pc == re_ or not lim[0]:
@@ -1041,15 +1253,22 @@ class CPU:
                         re_, re1 = self._block_end()
                 pc = npc
         finally:
+            if lz >= 0:
+                ext.update(fromkeys(range(lz, ld), 1))
+                model._ext_hw = ld - 1
+                model._d_prev = ld
+                model._r_prev = ld + 1
+                model._e_prev = ld + 2
+                model._ee = lee
             acc.clear()
             self._fast_mode = False
             self.pc = pc
             self.cycles = cyc
-            self.instructions += n
+            self.instructions += n_fast + n_other + s_n
             self.pc_of_current_instruction = pc
             # the model's totals for the instructions charged here: base, and FLUSH_BRANCH of
             # each flushing instruction as "branch" (the model's own split)
-            model.note_fast(n - n_slow, cyc - start - c_slow, n_flush)
+            model.note_fast(n_fast, c_fast, n_flush)
             if s_n:
                 model.note_steady(s_n, s_base, s_branch, s_wait)
 
@@ -1436,6 +1655,7 @@ class CPU:
             "dly": self._delayed, "rpts_": self._rpts_start, "rptb_": self._rptb_start,
             "idle_": self._idle, "reti_": self._reti, "trap_": self._trap, "swi_": self._swi,
             "lopower_": self._lopower, "interlock_": self._interlock, "illegal_": self._illegal,
+            "_cpu": self, "_acc": self._acc, "_irp": self._irp, "_iwp": self._iwp,
             **{f"CT{c}": t for c, t in COND_TABLE.items()},
         }
 
@@ -1726,6 +1946,8 @@ class CPU:
         word = bus.read(pc) if region is None or region.device is not None else bus.peek(pc)
         d = decode(word, pc)
         src = _generate(d)
+        if self._trp is not None and self._inline_ram:
+            src = _inline_timed(src)
         code = self._code_objs.get(src)
         if code is None:
             code = compile(src, f"<c3x 0x{pc:06x}>", "exec")
@@ -1747,11 +1969,14 @@ class CPU:
             fetch = None if ti is None else (pc, FETCH, ti[0], ti[1])
             dynamic = it.flush and not model.settings.untaken_branch_flushes and d.cond > 0
             # (... (decoded, fetch, table cycles, flush, the fetch's RDY wait states when the
-            # timed loop's steady path may place it: an external fetch, else -1, groups written))
+            # timed loop's steady path may place it: an external fetch, else -1, groups written,
+            # ...))
             srdy = fetch[2] if fetch is not None and fetch[3] and fetch[2] < len(model._wtab) \
                 else -1
+            # (... and the branch part of its base cycles when it flushes, base_split)
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
-                     (d, fetch, it.base, it.flush, srdy, it.writes))
+                     (d, fetch, it.base, it.flush, srdy, it.writes,
+                      base_split(it.base, True)[1] if it.flush else 0))
         if region is not None and region.device is None:
             if len(self.code) >= CODE_CACHE_ENTRIES:
                 self.code.clear()            # evicted whole: compiled again where run again
@@ -1818,6 +2043,46 @@ def _inline_internal(body: list, ds: int, es: int) -> list:
     new, k1 = _RD_SITE.subn(rd, text)
     new, k2 = _WR_SITE.subn(wr, new)
     return new.split("\n") if k1 + k2 == 1 else body
+
+
+def _inline_timed(src: str) -> str:
+    """A timed handler's source (INLINE_TIMED_RAM) with each data access to a whole page of plain
+    internal RAM (CPU._irp/_iwp) done in place and recorded in `_acc` as CPU._rd_t/_wr_t do
+    outside the timed loop's fast branch (`_fast_mode`: there _rd_t/_wr_t still take the slot).
+    Other sources are left alone."""
+    def rd(m):
+        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
+        return "\n".join(i + ln for ln in (
+            f"p = rp[{a} >> 10]",
+            "if p is not None:",
+            f"    {v} = p[{a} & 1023]",
+            "else:",
+            f"    q = _irp[{a} >> 10]",
+            "    if q is None or _cpu._fast_mode:",
+            f"        {v} = rd({a}, {pc})",
+            "    else:",
+            f"        _cpu.pc_of_current_instruction = {pc}",
+            f"        _acc.append(({a}, {READ!r}) + q[2])",
+            f"        {v} = q[0][{a} & 1023]"))
+
+    def wr(m):
+        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
+        return "\n".join(i + ln for ln in (
+            f"p = wp[{a} >> 10]",
+            "if p is None:",
+            f"    q = _iwp[{a} >> 10]",
+            "    if q is None or _cpu._fast_mode:",
+            f"        wr({a}, {v}, {pc})",
+            "    else:",
+            f"        _cpu.pc_of_current_instruction = {pc}",
+            f"        q[0][{a} & 1023] = ({v}) & 0xFFFFFFFF",
+            f"        if {a} in hc: del hc[{a}]",
+            f"        _acc.append(({a}, {WRITE!r}) + q[2])",
+            "else:",
+            f"    p[{a} & 1023] = {v}",
+            f"    if {a} in hc: del hc[{a}]"))
+    src = _RD_SITE.sub(rd, src)
+    return _WR_SITE.sub(wr, src)
 
 
 _TEMP = re.compile(r"[a-z]+[0-9]+")

@@ -691,6 +691,64 @@ class TimingModel:
             cyc += extra
         return cyc, causes
 
+    def place_fetch(self, base, flush, uses, writes, rdy):
+        """`_place(base, flush, uses, writes, [its fetch], "", lean=True)` for an instruction
+        whose only access is its fetch, external with RDY wait states `rdy` (< _WTAB), the cache
+        off and notes off (the CPU's timed loop): the same arithmetic for that case, without the
+        access loop; returns the cycles."""
+        self._dma_delay = 0
+        fs = self._d_prev if self._d_prev > self._fetch_after else self._fetch_after
+        w = self._wtab[rdy]
+        if fs > self._ext_hw:
+            # _alloc's first case: the external bus free from fs on
+            busy = self._busy[RES_EXT]
+            for k in range(fs, fs + EXT_READ_CYCLES + w):
+                busy[k] = 1
+            self._ext_hw = fs + EXT_READ_CYCLES + w - 1
+            f_end = fs + w
+        else:
+            f_end = self._alloc(RES_EXT, fs, EXT_READ_CYCLES + w) + w
+        d_start = f_end + 1 if f_end + 1 > self._r_prev else self._r_prev
+        d_work = d_start
+        if uses:
+            ready = self._ready[uses]
+            if ready > d_work:
+                d_work = ready
+        r_start = d_work + 1 if d_work + 1 > self._e_prev else self._e_prev
+        e_start = r_start + 1 if r_start + 1 > self._ee + 1 else self._ee + 1
+        ee = e_start + base - 1
+        cycles = ee - self._ee
+        self._d_prev, self._r_prev, self._e_prev, self._ee = d_start, r_start, e_start, ee
+        if flush:
+            self._fetch_after = ee - FLUSH_REFILL
+        if writes:
+            ready = self._ready
+            for m in MASKS_WITH[writes]:
+                ready[m] = ee + 1
+        self._calls += 1
+        if self._calls >= PRUNE_EVERY:
+            self._calls = 0
+            self._prune()
+        self.instructions += 1
+        b, br = base_split(base, flush)
+        t = self.totals
+        t["base"] += b
+        t["branch"] += br
+        extra = cycles - base
+        if extra:
+            reg_stall = d_work - d_start
+            rg = reg_stall if reg_stall < extra else extra
+            rest = extra - rg
+            dm = self._dma_delay if self._dma_delay < rest else rest
+            rest -= dm
+            wt = w if w < rest else rest
+            t["register"] += rg
+            if dm:
+                t["dma"] = t.get("dma", 0) + dm
+            t["wait"] += wt
+            t["memory"] += rest - wt
+        return cycles
+
     def _place(self, base, flush, uses, writes, accesses, use_names, lean=False):
         """Place one instruction (or interrupt entry); (cycles, causes).  `lean` (the CPU's timed
         loop, notes off): the causes go to `totals` only and None is returned for them."""

@@ -105,7 +105,7 @@ isr:    addi 1, r7
 """
 
 
-def _program_machine(on: bool, timing: bool, waits: int):
+def _program_machine(on: bool, timing: bool, waits: int, switch: str = "superblocks"):
     from emulator.asm import assemble
     from emulator.run import bare_reset, build_bare, load_into
     res = assemble(PROGRAM, "<superblocks>")
@@ -115,7 +115,7 @@ def _program_machine(on: bool, timing: bool, waits: int):
                                  core="python")
     load_into(bus, res.image)
     bare_reset(cpu)
-    cpu.superblocks = on
+    setattr(cpu, switch, on)
     cpu.pc = sym["start"]
     cpu.set_reg("ar2", RAM1_START)
     cpu.set_reg("ar5", sym["tgt"])
@@ -129,8 +129,8 @@ def _program_machine(on: bool, timing: bool, waits: int):
     return cpu
 
 
-def _program(on: bool, timing: bool, waits: int, chunk):
-    cpu = _program_machine(on, timing, waits)
+def _program(on: bool, timing: bool, waits: int, chunk, switch: str = "superblocks"):
+    cpu = _program_machine(on, timing, waits, switch)
     states = []
     if chunk is None:
         reason = cpu.run(200_000)
@@ -234,3 +234,115 @@ def test_snapshot_restore_with_superblocks():
     keep = (0, 1, 3, 5, 6)
     assert [first[k] for k in keep] == [ends[0][k] for k in keep] == [ends[1][k] for k in keep]
     assert cpu.block_instructions > 0
+
+
+# -- the timed loop's other fast paths, each against the same loop without it -----------------
+#: the instance switches of emulator/cpu.py LAZY_STEADY (the steady path's model state kept in
+#: locals, its own inner loop), INLINE_TIMED_RAM (timed handlers access internal RAM inline) and
+#: PLACE_FETCH_ONLY (TimingModel.place_fetch)
+TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only")
+
+
+def _model_state(cpu):
+    """The timing model's pipeline state and timelines (what the lazy state stands for)."""
+    t = cpu.timing
+    return (t._ee, t._d_prev, t._r_prev, t._e_prev, t._ext_hw, t._fetch_after,
+            [dict(b) for b in t._busy], dict(t._ready) if isinstance(t._ready, dict)
+            else list(t._ready), t.steady_instructions)
+
+
+def _inlined(cpu) -> bool:
+    """Some compiled handler accesses internal RAM inline (INLINE_TIMED_RAM's source)."""
+    return any("_irp" in e[0].__code__.co_names or "_iwp" in e[0].__code__.co_names
+               for e in cpu.code.values())
+
+
+def _ran(cpu, switch: str) -> bool:
+    if switch == "lazy_steady":
+        return cpu.timing.steady_instructions > 0
+    if switch == "place_fetch_only":
+        return cpu.timing.instructions > cpu.timing.steady_instructions
+    return _inlined(cpu)
+
+
+@pytest.mark.parametrize("switch", TIMED_SWITCHES)
+def test_firmware_on_the_board_same_both_ways(switch):
+    """The firmware on the board, timed, the budget log on, in steps of 20 ms: every step's
+    registers, cycles, model totals and pipeline state the same with the path and without."""
+    ends = []
+    fetch_only = [0, 0]
+    for on in (True, False):
+        board = firmware_board("python", True)
+        setattr(board.cpu, switch, on)
+        model = board.cpu.timing
+        place_fetch = model.place_fetch
+
+        def counted(*args, k=int(on), f=place_fetch):
+            fetch_only[k] += 1
+            return f(*args)
+        model.place_fetch = counted
+        steps = run_in_steps(board, 0.6, 0.02, lambda cpu: (_state(cpu), _model_state(cpu)))
+        ends.append((board, steps))
+    (on, s_on), (off, s_off) = ends
+    if switch == "place_fetch_only":
+        assert fetch_only[1] > 1000 and fetch_only[0] == 0
+    assert s_on == s_off
+    assert_same_end(on, off, 0.6, profile=_profile_items)
+    assert on.cpu.timing.steady_instructions > 0.5 * on.cpu.instructions
+    if switch == "inline_ram":
+        assert _inlined(on.cpu) and not _inlined(off.cpu)
+
+
+@pytest.mark.parametrize("switch", TIMED_SWITCHES)
+@pytest.mark.parametrize("waits", [0, 2])
+@pytest.mark.parametrize("chunk", [None, 5])
+def test_timed_switches_on_interrupts_rptb_delayed_branch_self_modifying_code(switch, waits,
+                                                                             chunk):
+    """PROGRAM (see above) timed, run whole and in runs of a few cycles: the same both ways."""
+    on, r_on, s_on = _program(True, True, waits, chunk, switch)
+    off, r_off, s_off = _program(False, True, waits, chunk, switch)
+    assert r_on == r_off and r_on in (None, "idle")
+    assert _state(on) == _state(off) and _model_state(on) == _model_state(off)
+    assert s_on == s_off
+    assert _profile_items(on) == _profile_items(off)
+    assert on.take_log() == off.take_log()
+    assert [on.bus.peek(RAM1_START + k) for k in range(24)] == \
+        [off.bus.peek(RAM1_START + k) for k in range(24)]
+    _hand_values(on)
+    if waits:
+        assert _ran(on, switch)
+
+
+@pytest.mark.parametrize("switch", TIMED_SWITCHES)
+@pytest.mark.parametrize("timing", [1, 2])
+def test_timed_switches_on_random_streams(switch, timing):
+    """The lockstep tests' random instruction streams (every form), looped, timed from ideal
+    and from external memory: the same both ways."""
+    from tests.emulator.test_ccore_lockstep import CODE, pick_word, stream_machine
+    rng = random.Random(timing + 57)
+    for n in range(4):
+        code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
+        ends = []
+        for on in (True, False):
+            bus, sched, cpu = stream_machine(code, n, timing, "python")
+            setattr(cpu, switch, on)
+            cpu.enable_budget_log()
+            reason = cpu.run(1500)
+            ends.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu),
+                         cpu.take_log(), [bus.peek(RAM0_START + k) for k in range(0, 0x800, 7)]))
+        assert ends[0] == ends[1], n
+
+
+@pytest.mark.parametrize("switch", TIMED_SWITCHES)
+@pytest.mark.parametrize("kind", ["int", "float"])
+@pytest.mark.parametrize("waits", [0, 2])
+def test_timed_switches_on_bench_kernels(switch, kind, waits):
+    out = []
+    for on in (True, False):
+        cpu = bench.kernel(kind, 300, True, waits, "python")
+        setattr(cpu, switch, on)
+        cpu.enable_budget_log()
+        reason = cpu.run(2_000_000)
+        out.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu)))
+    assert out[0] == out[1]
+    assert out[0][0] == "idle"

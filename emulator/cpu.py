@@ -156,6 +156,11 @@ RPTS_NOP_BATCH = True
 #: (the instance's lazy_steady; off: stored per instruction; tests/emulator/test_superblocks.py
 #: runs programs both ways)
 LAZY_STEADY = True
+#: a write to ST/IE/IF/RS/RE/RC calls for attention (CPU._wreg) only when the hot loops would not
+#: go on at once after it (CPU._resume): when it may let an interrupt be taken, or changes ST.RM or
+#: RE (IOF writes always call).  Not a hardware fact: the same run with fewer ways out of the loop
+#: (the instance's quiet_wreg; off: every such write calls; tests/emulator/test_superblocks.py)
+QUIET_REGISTER_WRITES = True
 #: the timed loop gives an instruction whose only access is its external fetch, outside the
 #: steady shape, to TimingModel.place_fetch (the model's _place for that case, without its access
 #: loop).  Not a hardware fact: the same placement with less work (the instance's
@@ -294,6 +299,7 @@ class CPU:
         self._rpts_first = False          # RPTS: the repeated instruction not yet fetched
         self.rpts_nop_batch = RPTS_NOP_BATCH
         self.lazy_steady = LAZY_STEADY
+        self.quiet_wreg = QUIET_REGISTER_WRITES
         self.place_fetch_only = PLACE_FETCH_ONLY
         self._inline_ram = INLINE_TIMED_RAM
         self.resume_after_attention = RESUME_AFTER_ATTENTION
@@ -1476,6 +1482,7 @@ class CPU:
         """Writes to ST/IE/IF/IOF/RS/RE/RC: side effects, and the fast loop re-reads its state."""
         r = self.r
         v &= M32
+        old = r[n]
         if n == REG_ST:
             v &= ST_MASK
             if v & ST_CC:
@@ -1502,6 +1509,17 @@ class CPU:
             r[n] = v | (~self.pins & 0xF)
         else:
             r[n] = v
+        if self.quiet_wreg and n != REG_IOF:
+            # QUIET_REGISTER_WRITES: the hot loops need to look again only when this write may
+            # let an interrupt be taken (or the INTn latch of _check_interrupts would set an IF
+            # bit) or moves the block-repeat end they compare with (ST.RM, RE); RS and RC they
+            # read live
+            iff = r[REG_IF]
+            if not (~self.pins & 0xF & ~iff if INT_PIN_MODE == "level" else 0) and \
+                    not (iff & r[REG_IE] & CPU_INT_MASK and r[REG_ST] & ST_GIE) and \
+                    (n != REG_ST or not (old ^ r[REG_ST]) & ST_RM) and \
+                    (n != REG_RE or old == r[REG_RE]):
+                return
         self._attention()
 
     def _refresh_iof(self):

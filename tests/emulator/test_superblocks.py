@@ -239,8 +239,9 @@ def test_snapshot_restore_with_superblocks():
 # -- the timed loop's other fast paths, each against the same loop without it -----------------
 #: the instance switches of emulator/cpu.py LAZY_STEADY (the steady path's model state kept in
 #: locals, its own inner loop), INLINE_TIMED_RAM (timed handlers access internal RAM inline) and
-#: PLACE_FETCH_ONLY (TimingModel.place_fetch)
-TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only")
+#: PLACE_FETCH_ONLY (TimingModel.place_fetch) and QUIET_REGISTER_WRITES (fewer calls for
+#: attention)
+TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only", "quiet_wreg")
 
 
 def _model_state(cpu):
@@ -262,6 +263,8 @@ def _ran(cpu, switch: str) -> bool:
         return cpu.timing.steady_instructions > 0
     if switch == "place_fetch_only":
         return cpu.timing.instructions > cpu.timing.steady_instructions
+    if switch == "quiet_wreg":
+        return True                 # (the board test counts the calls for attention)
     return _inlined(cpu)
 
 
@@ -271,6 +274,7 @@ def test_firmware_on_the_board_same_both_ways(switch):
     registers, cycles, model totals and pipeline state the same with the path and without."""
     ends = []
     fetch_only = [0, 0]
+    attention = [0, 0]
     for on in (True, False):
         board = firmware_board("python", True)
         setattr(board.cpu, switch, on)
@@ -281,11 +285,19 @@ def test_firmware_on_the_board_same_both_ways(switch):
             fetch_only[k] += 1
             return f(*args)
         model.place_fetch = counted
+        call = board.cpu._attention
+
+        def called(k=int(on), f=call):
+            attention[k] += 1
+            f()
+        board.cpu._attention = called
         steps = run_in_steps(board, 0.6, 0.02, lambda cpu: (_state(cpu), _model_state(cpu)))
         ends.append((board, steps))
     (on, s_on), (off, s_off) = ends
     if switch == "place_fetch_only":
         assert fetch_only[1] > 1000 and fetch_only[0] == 0
+    if switch == "quiet_wreg":
+        assert attention[1] < attention[0] - 1000
     assert s_on == s_off
     assert_same_end(on, off, 0.6, profile=_profile_items)
     assert on.cpu.timing.steady_instructions > 0.5 * on.cpu.instructions
@@ -346,3 +358,15 @@ def test_timed_switches_on_bench_kernels(switch, kind, waits):
         out.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu)))
     assert out[0] == out[1]
     assert out[0][0] == "idle"
+
+
+def test_quiet_register_writes_untimed_board():
+    """QUIET_REGISTER_WRITES in the untimed loop: the firmware on the board the same both ways."""
+    ends = []
+    for on in (True, False):
+        board = firmware_board("python", False)
+        board.cpu.quiet_wreg = on
+        ends.append((board, run_in_steps(board, 0.4, 0.02, _state)))
+    (on, s_on), (off, s_off) = ends
+    assert s_on == s_off
+    assert_same_end(on, off, 0.4, profile=_profile_items)

@@ -193,6 +193,9 @@ BLOCK_MIN_INSTRUCTIONS = 2
 #: a superblock is built where the loop has come this many times (our choice)
 BLOCK_HOT = 64
 _MISSING = object()
+#: instruction words -> their decoding, for the untimed delay-slot check of CPU._step (its form
+#: and mnemonic depend on the word only)
+_SLOT_DECODED: dict = {}
 #: instruction words -> whether they are a NOP without an operand (CPU._rpts_nops)
 _PLAIN_NOP: dict[int, bool] = {}
 
@@ -723,6 +726,32 @@ class CPU:
         blocks = self._block_table(False, prof) if self.superblocks else None
         block_at = self._block_at
         try:
+            while blocks is None and cyc < lim[0]:
+                # without superblocks: the loop below without their tests
+                try:
+                    h, c = hc[pc]
+                except KeyError:
+                    h, c = compile_(pc)
+                sched.now = cyc
+                npc = h()
+                cyc += c
+                n += 1
+                if prof is not None:
+                    prof[pc] = prof.get(pc, 0) + c
+                if npc == re1 and pc == re_ or not lim[0]:
+                    # the block end, as below
+                    if lim[0] or r[21] & 0x100 and pc == r[26] & 0xFFFFFF and npc == pc + 1:
+                        rc = (r[27] - 1) & 0xFFFFFFFF
+                        r[27] = rc
+                        if rc < 0x80000000:
+                            npc = r[25] & 0xFFFFFF
+                        else:
+                            r[21] &= ~0x100
+                            re_ = re1 = -5
+                    if not lim[0]:
+                        limit = lim[0] = self._resume(limit, cyc)
+                        re_, re1 = self._block_end()
+                pc = npc
             while cyc < lim[0]:
                 res = None
                 if blocks is not None:
@@ -1346,8 +1375,16 @@ class CPU:
                     fetch = None
             if fetch is not None:
                 acc.append(fetch)
-        elif slot or self._observers:
+        elif self._observers:
             d = decode(self.bus.peek(pc), pc)
+        elif slot:
+            # only its form and mnemonic are used: decoded once per instruction word
+            word = self.bus.peek(pc)
+            d = _SLOT_DECODED.get(word)
+            if d is None:
+                d = decode(word, pc)
+                if len(_SLOT_DECODED) < CODE_CACHE_ENTRIES:
+                    _SLOT_DECODED[word] = d
         if slot and d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
             self.violation(f"{d.mnemonic} in a delay slot (not allowed, SPRU031 13)")
         was_low = self.lowpower

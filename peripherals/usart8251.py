@@ -399,9 +399,12 @@ class Usart8251:
         return self._levels()[self.LINES.index(line)]
 
     def signal(self, line: str):
-        """A callable giving the current level of an output pin (for the status port)."""
+        """A callable giving the current level of an output pin (for the status port): pin(line)
+        with the line's place in LINES found once."""
         self.pin(line)
-        return lambda: self.pin(line)
+        k = self.LINES.index(line)
+        levels = self._levels
+        return lambda: levels()[k]
 
     def _update_pins(self) -> None:
         """Drive every output line whose level changed (in LINES order); pin() says each level."""

@@ -169,8 +169,10 @@ PLACE_FETCH_ONLY = True
 #: timed handlers read and write whole pages of plain internal RAM themselves and record the
 #: access for the timing model as CPU._rd_t/_wr_t would (_inline_timed).  Not a hardware fact:
 #: the same accesses without the call (the instance's inline_ram; off: _rd_t/_wr_t;
-#: tests/emulator/test_superblocks.py runs programs both ways)
-INLINE_TIMED_RAM = True
+#: tests/emulator/test_superblocks.py runs programs both ways).  Off by default: on the board it
+#: saves about 1 % of the steady run and its larger handlers cost about as much to compile in
+#: the first emulated second (measured at load 2, robot trace)
+INLINE_TIMED_RAM = False
 #: after a call for attention the hot loops go on by themselves when run() would start them again
 #: at once (CPU._resume; the instance's resume_after_attention).  Not a hardware fact: the same
 #: run without the way out and in (off: the loop ends; tests/emulator/test_timing_steady.py)
@@ -183,7 +185,9 @@ RESUME_AFTER_ATTENTION = True
 #: short (about 4.5 instructions between device accesses and calls for attention) and compiling
 #: them costs more than they save in a run of a few emulated seconds (measured at load 4-5, 3 s
 #: of the robot trace: timed 1.24-1.32x real time off against 1.10-1.18x on, untimed 3.0x against
-#: 2.4x; 15 s timed 1.12x against 1.15x); the bench's integer kernel runs 1.4x faster untimed
+#: 2.4x; 15 s timed 1.12x against 1.15x); the bench's integer kernel runs 1.4x faster untimed.
+#: Since the steady path has its own loop (LAZY_STEADY; blocks run instead of it) they are slower
+#: on the board still: 4 s of the robot trace after the first, timed, 0.91x the speed off
 SUPERBLOCKS = False
 #: instructions at most in one superblock (our choice)
 BLOCK_MAX_INSTRUCTIONS = 32
@@ -845,7 +849,15 @@ class CPU:
         for 1 + r cycles (the bus is free after the fetch), E follows it: cost w + r + base, w + r
         of it "wait", and the model says whether the shape holds after it.  Anything else goes
         to `cost` and the model says whether the shape holds (TimingModel.steady_shape).  The
-        totals of these instructions are added at the end (they are sums)."""
+        totals of these instructions are added at the end (they are sums).
+
+        LAZY_STEADY: while the shape holds the steady path runs in a loop of its own and keeps
+        what it would store into the model in locals - the external bus cycles its fetches take
+        (one run of cycles, lz .. ld - 1, written at once with dict.fromkeys) and the last
+        instruction's stages (D at ld, R at ld + 1, E at ld + 2, the end at lee) - and tells the
+        model before anything else reads or changes it: the other paths, a prune, a superblock,
+        the loop's end (a device the handler calls does not read the model).  An instruction
+        whose fetch only takes the bus (PLACE_FETCH_ONLY) goes to TimingModel.place_fetch."""
         r = self.r
         hc = self.code
         lim = self._lim

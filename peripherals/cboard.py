@@ -117,7 +117,8 @@ class HostView:
     def _read(self):
         part = self._board.cpu.m.board_received(self._i, self._n, self._half_cell)
         if part[1]:
-            # kept as the chunks read (immutable bytes: snapshots share them; joined on use)
+            # kept as the chunks read (immutable bytes: snapshots share them; joined on use into
+            # read-only arrays, _joined)
             self._parts.append(part)
             self._n += len(part[1])
 
@@ -126,15 +127,36 @@ class HostView:
         import numpy as np
         from .board import SerialStream
         self._read()
-        if len(self._parts) > 1:          # one chunk from now on (a snapshot keeps its own)
-            self._parts = [tuple(b"".join(p[k] for p in self._parts) for k in range(4))]
         parts = self._parts
         if not parts:
             return SerialStream(uart, [], [], [], [])
-        t, v, fe, pe = parts[0]
-        return SerialStream(uart, np.frombuffer(t, dtype=np.float64), np.frombuffer(v, np.uint8),
-                            np.frombuffer(fe, np.uint8).astype(bool),
-                            np.frombuffer(pe, np.uint8).astype(bool))
+        if len(parts) > 1 or isinstance(parts[0][0], bytes):
+            self._parts = [self._joined(parts)]
+        return SerialStream(uart, *self._parts[0])
+
+    @staticmethod
+    def _joined(parts: list) -> tuple:
+        """The chunks read so far as one: read-only arrays (times, values, framing and parity
+        errors) filled a chunk at a time, each chunk let go once copied (a 3-hour run's 9 M
+        characters are held once, not twice; a snapshot keeps its own).  One chunk from then on."""
+        import numpy as np
+        n = sum(len(p[1]) for p in parts)
+        out = (np.empty(n, np.float64), np.empty(n, np.uint8), np.empty(n, bool),
+               np.empty(n, bool))
+        pos = 0
+        parts.reverse()
+        while parts:
+            t, v, fe, pe = parts.pop()
+            k = len(v)
+            if isinstance(t, bytes):            # as the compiled host end hands them over
+                t, v = np.frombuffer(t, np.float64), np.frombuffer(v, np.uint8)
+                fe, pe = np.frombuffer(fe, np.uint8) != 0, np.frombuffer(pe, np.uint8) != 0
+            for a, x in zip(out, (t, v, fe, pe)):
+                a[pos:pos + k] = x
+            pos += k
+        for a in out:
+            a.flags.writeable = False
+        return out
 
     @property
     def received(self) -> list[HostByte]:

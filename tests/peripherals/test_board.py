@@ -333,3 +333,33 @@ def test_both_host_ends_refuse_a_bad_feed_item_with_the_same_message(items):
             b.feed("uart1", items, where="f.txt")
         said.append(str(e.value))
     assert said[0] == said[1] and said[0].startswith("f.txt: item ")
+
+
+def test_the_compiled_host_ends_stream_read_in_pieces_is_the_stream_read_once():
+    # the firmware's output decoded by the compiled host end, collected and read as a stream
+    # now and then during the run (its chunks joined into arrays each time) against read once
+    # at the end: the same characters, times and error flags; the arrays are read-only
+    from emulator import ccore
+    from frontend.board_run import default_image_path
+    from emulator.imagefile import load_image
+    if ccore.unavailable_reason() is not None:
+        pytest.skip("no compiled core")
+    image = load_image(str(default_image_path()))
+    robot = Path(__file__).parents[2] / "traces" / "standard" / "robot.csv.gz"
+    boards = []
+    for _ in range(2):
+        b = Board(BOARD_FILE, trace=str(robot), timing=False, core="c", log_conversions=False)
+        b.load(image)
+        boards.append(b)
+    a, once = boards
+    for k in range(1, 6):
+        a.run(k * 0.5, collect=False)
+        a.uarts["uart1"].host.collect()
+        if k % 2:
+            a.serial("uart1")
+    once.run(2.5, collect=False)
+    sa, so = a.serial("uart1"), once.serial("uart1")
+    assert len(so) > 1000
+    for f in ("times", "values", "framing_errors", "parity_errors"):
+        assert np.array_equal(getattr(sa, f), getattr(so, f)), f
+    assert not sa.times.flags.writeable and not sa.values.flags.writeable

@@ -109,6 +109,9 @@ typedef struct {
     int place_one;            /* timing_place_one on (1, the default) or off (set_flag
                                  "place_one": the tests' comparison with the general loops) */
     int64_t place_one_taken;  /* instructions it placed */
+    int steady_block;         /* the lean loop's steady run (cpu.c steady_run) on (1, the default)
+                                 or off (set_flag "steady_block": the tests' comparison) */
+    int64_t steady_block_taken; /* instructions it placed */
 } Timing;
 
 /* ---- scheduler -------------------------------------------------------------------------- */

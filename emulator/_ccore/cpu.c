@@ -712,6 +712,133 @@ static inline int step_one(Machine *m) {
     return H_NONE;
 }
 
+/* The external-fetch run: the lean loop's instructions while they are fetched from external
+ * memory with a page-wide timing and the cache is off (the firmware runs from EPROM with wait
+ * states: nearly every instruction it executes).  Per instruction it does what a pass of the lean
+ * loop does, the same steps in the same order, without what this case makes constant: no RPTS
+ * (it ends the lean loop), the page's ops, wait-state index and profile row kept while the PC
+ * stays on the page.  In the steady shape with t->steady set (timing_steady's: an external fetch
+ * on a free bus, at most one internal data access in a free slot, no register stall) it times the
+ * instruction inline, timing_steady's arithmetic without the checks t->steady makes redundant;
+ * otherwise timing_steady, then timing_cost, as the lean loop.  A page or op that is not ready
+ * ends the run before executing (the lean loop then does the instruction): it returns 1 then, 0
+ * when it stopped after an instruction.  Timing.steady_block 0 turns it off
+ * (tests/emulator/test_ccore_steady_block.py compares). */
+typedef struct { uint32_t pg; Op *d; int wi; uint64_t *prof; } PageCache;
+
+static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t *cycp, int64_t *insp,
+                                                             uint32_t *rep, PageCache *pcache,
+                                                             const int profiling) {
+    Timing *t = &m->t;
+    int64_t cyc = *cycp, ins = *insp;
+    uint32_t re_ = *rep;
+    const int ubf = t->s.untaken_branch_flushes;
+    int pre = 0;
+    /* every placement below keeps t->ee == cyc (an instruction's cycles are its ee's advance) */
+    if (t->ee != cyc) timing_sync(t, cyc);
+    while (cyc < m->limit) {
+        uint32_t pc = m->pc;
+        uint32_t pg = pc >> PAGE_BITS;
+        if (__builtin_expect(pg != pcache->pg, 0)) {
+            Op *d = m->dpage[pg];
+            int pt = m->ptinfo[pg];
+            if (!d || pt < 0 || !(pt & 1) || (pt >> 1) >= 32) { pre = 1; break; }
+            pcache->pg = pg; pcache->d = d; pcache->wi = pt >> 1;
+            pcache->prof = profiling ? m->profile[pg] : NULL;   /* made after the first one */
+        }
+        const Op *op = &pcache->d[pc & PAGE_MASK];
+        if (__builtin_expect(!op->h, 0)) { pre = 1; break; }
+        m->s.now = cyc;
+        m->nacc = 1;                    /* acc[0] is kept for the fetch, the data follow */
+        uint32_t npc = exec_op(m, op, pc);
+        int nd = m->nacc - 1;
+        int flush = 0, base = op->tbase;
+        if (op->flags & OPF_FLUSH) {    /* an untaken one does not flush unless set so */
+            flush = npc != ((pc + 1) & 0xFFFFFFFFu) || ubf;
+            if (!flush) base = 1;
+        }
+        int w = t->wtab[pcache->wi];
+        int64_t c = -1;
+        int tried = 0;
+        if (nd <= 1 && !t->cache.enabled && !t->steady) {
+            /* as the lean loop: the steady shape tried, then the full model */
+            tried = 1;
+            timing_window(t);
+            c = timing_steady(t, base, flush, op->uses, op->writes, w, nd ? &m->acc[1] : NULL, 1, 0);
+        } else if (nd <= 1 && w <= 7 && t->steady && !t->cache.enabled) {
+            /* timing_steady with t->steady set, fs = ee - 2 = cyc - 2 */
+            if (__builtin_expect(cyc >= t->lo + TL_SIZE / 2 + TL_CHUNK, 0)) timing_window_move(t);
+            int64_t fs = cyc - 2;
+            int uses = op->uses;
+            size_t fi = (size_t)fs & (TL_SIZE - 1);
+            if (!(uses && t->ready[uses] > fs + w + 1) && fi + 8 <= TL_SIZE) {
+                int64_t es = cyc + w + 1;                             /* e_start */
+                int64_t ee = es + base - 1;
+                int r = RES_NONE;
+                int64_t at = 0;
+                int ok = 1;
+                if (nd) {
+                    const Access *x = &m->acc[1];
+                    if (x->external) ok = 0;
+                    else {
+                        r = block_of(x->addr);
+                        at = x->kind == ACC_READ ? es - 1 : es;        /* r_start, e_start */
+                        if (r >= 0 && tl_count(&t->busy[r], at) >= t->capacity[r]) ok = 0;
+                    }
+                }
+                if (ok) {
+                    uint64_t word;
+                    memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
+                    word += 0x0101010101010101ull >> (8 * (7 - w));  /* the fetch's w + 1 slots */
+                    memcpy(t->busy[RES_EXT].cnt + fi, &word, 8);
+                    t->ext_hw = fs + w;
+                    t->steady = base == 1 || flush;
+                    if (r >= 0) tl_add(&t->busy[r], at);
+                    t->d_prev = es - 2; t->r_prev = es - 1; t->e_prev = es; t->ee = ee;
+                    BaseSplit bs = timing_retire(t, ee, flush, op->writes, base);
+                    t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_WAIT] += w;
+                    t->steady_block_taken++;
+                    c = w + base;
+                }
+            }
+        }
+        if (c < 0) {                    /* as the lean loop: the full model */
+            Access *x = &m->acc[0];
+            x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;
+            c = timing_cost(t, op, m->acc, m->nacc, npc != ((pc + 1) & 0xFFFFFFFFu), tried);
+        }
+        if (profiling) {
+            uint64_t *pp = pcache->prof;
+            if (__builtin_expect(!pp, 0)) {
+                pp = m->profile[pg];
+                if (!pp) pp = profile_page(m, pg);
+                pcache->prof = pp;
+            }
+            if (pp) pp[pc & PAGE_MASK] += (uint64_t)c;
+        }
+        cyc += c;
+        m->cycles = cyc;
+        m->instructions = ++ins;
+        if ((pc == re_ || !m->limit) && npc == pc + 1) {
+            uint64_t *R = m->r;
+            if ((R[21] & ST_RM) && pc == (R[26] & ADDRESS_MASK)) {
+                uint64_t rc = (R[27] - 1) & 0xFFFFFFFFu;
+                R[27] = rc;
+                if (rc < 0x80000000u) npc = (uint32_t)(R[25] & ADDRESS_MASK);
+                else {
+                    R[21] &= ~(uint64_t)ST_RM; re_ = 0xFFFFFFFFu;
+                    if (m->rpts) { m->rpts = 0; attention(m); }   /* interrupts again */
+                }
+            }
+        }
+        m->pc = npc;
+        if ((op->flags & OPF_IDLE) && m->logging) logentry(m, LG_IDLE, 0, cyc - c, cyc, 0, -1);
+    }
+    m->nacc = 0;
+    *cycp = cyc; *insp = ins; *rep = re_;
+    return pre;
+}
+
 /* The lean loop: what step_one does for an ordinary instruction or an RPTS repeat and nothing
  * else (no delay slot, breakpoint, low power or access log: each of those calls for attention,
  * which ends this loop, and step_one takes over).  `timed` is a constant at each call, so there
@@ -724,7 +851,14 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     /* a conditional flushing instruction leaves the canonical pipeline (timing_fast) unless an
      * untaken one flushes too */
     const unsigned cond_flush_slow = t->s.untaken_branch_flushes ? 0 : OPF_COND_FLUSH;
+    PageCache pcache = {0xFFFFFFFFu, NULL, 0, NULL};
+    const int profiling = m->profiling;
     while (cyc < m->limit) {
+        if (timed && t->steady_block && !m->rpts && !t->cache.enabled) {
+            int pre = profiling ? steady_run(m, &cyc, &ins, &re_, &pcache, 1)
+                                : steady_run(m, &cyc, &ins, &re_, &pcache, 0);
+            if (!pre || cyc >= m->limit) continue;
+        }
         uint32_t pc = m->pc;
         const Op *op = get_op(m, pc, &tmp);
         m->s.now = cyc;

@@ -374,13 +374,14 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
     (void)noargs;
     SELF_M;
     Timing *t = &m->t;
-    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
+    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
                          "e_prev", t->e_prev, "ee", t->ee, "fetch_after", t->fetch_after,
                          "instructions", t->instructions, "min_lookback", t->min_lookback,
                          "restarts", t->restarts,
                          "hits", t->cache.hits, "misses", t->cache.misses,
                          "last_ext_read_end", t->last_ext_read_end, "sww", t->sww, "wtcnt", t->wtcnt,
-                         "place_one_taken", t->place_one_taken);
+                         "place_one_taken", t->place_one_taken,
+                         "steady_block_taken", t->steady_block_taken);
 }
 
 static PyObject *PyMachine_reports(PyMachine *self, PyObject *noargs) {
@@ -492,6 +493,7 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "xf_in1")) { m->xf_in[1] = v != 0; refresh_iof(m); }
     else if (!strcmp(name, "idle")) m->idle = (int)v;
     else if (!strcmp(name, "place_one")) m->t.place_one = v != 0;
+    else if (!strcmp(name, "steady_block")) m->t.steady_block = v != 0;
     else { PyErr_Format(PyExc_KeyError, "no flag %s", name); return NULL; }
     attention(m);
     Py_RETURN_NONE;

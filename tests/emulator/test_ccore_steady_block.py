@@ -1,0 +1,36 @@
+"""The compiled core's external-fetch run (emulator/_ccore/cpu.c steady_run: the lean loop's
+instructions fetched from external memory, the steady shape timed inline) against the lean loop
+it replaces: the firmware on the board, run in 10 ms steps with it on and off, must give the same
+registers, cycles and instructions after every step, the same model totals, budget log, profile,
+RAM and host bytes; and it must be taken.  (The lean loop is checked against the Python core, the
+reference, in test_ccore_lockstep_programs.py's board run.)"""
+import pytest
+
+from emulator import ccore
+from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
+
+pytestmark = pytest.mark.skipif(ccore.extension() is None,
+                                reason=f"compiled core: {ccore.unavailable_reason()}")
+
+SECONDS = 1.5
+
+
+def _board(on: bool, timing: bool = True):
+    board = firmware_board("c", timing=timing)
+    board.cpu.m.set_flag("steady_block", int(on))
+    return board, run_in_steps(board, SECONDS, 0.01, lambda cpu: (list(cpu.r), cpu.pc, cpu.cycles,
+                                                                   cpu.instructions))
+
+
+def test_firmware_on_the_board_same_with_and_without_the_external_fetch_run():
+    on, steps_on = _board(True)
+    off, steps_off = _board(False)
+    taken_on = on.cpu.timing.state()["steady_block_taken"]
+    assert off.cpu.timing.state()["steady_block_taken"] == 0
+    assert taken_on > 0.5 * on.cpu.instructions             # the firmware's straight line
+    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
+    assert first is None, f"step {first}"
+    assert on.cpu.timing.totals == off.cpu.timing.totals
+    assert on.cpu.timing.state() | {"steady_block_taken": 0} == \
+        off.cpu.timing.state() | {"steady_block_taken": 0}
+    assert_same_end(on, off, SECONDS)

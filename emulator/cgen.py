@@ -798,21 +798,38 @@ def generate() -> str:
     out.append("")
     out.append("#define C31_NUM_HANDLERS %d" % (len(handler_table()) + 1))
     out.append("")
-    out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
-    out.append("    uint64_t *R = m->r;")
-    out.append("    uint32_t nxt = (pc + 1) & 0xFFFFFF;")
-    out.append("    (void)R; (void)nxt;")
-    out.append("    switch (op->h) {")
-    for (i, modes), hid in sorted(handler_table().items(), key=lambda kv: kv[1]):
+    # one function per handler and a table of them (a call through the table, not a switch
+    # inlined into every run loop: the loops keep their state in registers across it, and the
+    # handlers are compiled once)
+    out.append("typedef uint32_t (*OpFn)(Machine *m, const Op *op, uint32_t pc);")
+    out.append("")
+    out.append("static uint32_t op_illegal(Machine *m, const Op *op, uint32_t pc) {")
+    out.append("    return illegal_op(m, op, pc);")
+    out.append("}")
+    table = sorted(handler_table().items(), key=lambda kv: kv[1])
+    for (i, modes), hid in table:
         f = isa.FORMS[i]
         g = CGen(f, modes)
         _body(g)
-        out.append(f"    case {hid}: {{  /* {f.name} {' '.join(modes)} ({f.sem}) */")
-        out.extend("        " + ln for ln in g.lines)
-        out.append("    }")
-    out.append("    default:")
-    out.append("        return illegal_op(m, op, pc);")
-    out.append("    }")
+        out.append("")
+        out.append(f"/* {f.name} {' '.join(modes)} ({f.sem}) */")
+        out.append(f"static uint32_t op_{hid}(Machine *m, const Op *op, uint32_t pc) {{")
+        out.append("    uint64_t *R = m->r;")
+        out.append("    uint32_t nxt = (pc + 1) & 0xFFFFFF;")
+        out.append("    (void)R; (void)nxt; (void)pc;")
+        out.extend("    " + ln for ln in g.lines)
+        out.append("}")
+    fns = ["op_illegal"] * (len(table) + 2)           # 0: not decoded; the last: illegal
+    for _, hid in table:
+        fns[hid] = f"op_{hid}"
+    out.append("")
+    out.append("static const OpFn OP_FN[C31_NUM_HANDLERS + 1] = {")
+    out.extend(f"    {fn}," for fn in fns)
+    out.append("};")
+    out.append("")
+    out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
+    out.append("    unsigned h = op->h;")
+    out.append("    return (h <= C31_NUM_HANDLERS ? OP_FN[h] : op_illegal)(m, op, pc);")
     out.append("}")
     return "\n".join(out) + "\n"
 

@@ -38,4304 +38,6152 @@ static const uint8_t COND_TABLE_C[32][128] = {
 
 #define C31_NUM_HANDLERS 308
 
-static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {
+typedef uint32_t (*OpFn)(Machine *m, const Op *op, uint32_t pc);
+
+static uint32_t op_illegal(Machine *m, const Op *op, uint32_t pc) {
+    return illegal_op(m, op, pc);
+}
+
+/* absi reg reg (absi) */
+static uint32_t op_1(Machine *m, const Op *op, uint32_t pc) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt;
-    switch (op->h) {
-    case 1: {  /* absi reg reg (absi) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ABS64(((int64_t)(int32_t)y4));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 2: {  /* absi dir reg (absi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ABS64(((int64_t)(int32_t)y6));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 3: {  /* absi ind reg (absi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ABS64(((int64_t)(int32_t)y6));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 4: {  /* absi imm reg (absi) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ABS64(((int64_t)(int32_t)y4));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 5: {  /* addc reg reg (addc) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4) + ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 6: {  /* addc dir reg (addc) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 7: {  /* addc ind reg (addc) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 8: {  /* addc imm reg (addc) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4) + ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 9: {  /* addi reg reg (addi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4)) >> 32);
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 10: {  /* addi dir reg (addi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 11: {  /* addi ind reg (addi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 12: {  /* addi imm reg (addi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4)) >> 32);
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 13: {  /* ash reg reg (ash) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        uint32_t c5, v6;
-        res1 = int_ash(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
-        nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 14: {  /* ash dir reg (ash) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 15: {  /* ash ind reg (ash) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 16: {  /* ash imm reg (ash) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        uint32_t c5, v6;
-        res1 = int_ash(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
-        nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 17: {  /* cmpi reg reg (cmpi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 18: {  /* cmpi dir reg (cmpi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 19: {  /* cmpi ind reg (cmpi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 20: {  /* cmpi imm reg (cmpi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 21: {  /* ldi reg reg (ldi) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 22: {  /* ldi dir reg (ldi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 23: {  /* ldi ind reg (ldi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 24: {  /* ldi imm reg (ldi) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 25: {  /* lsh reg reg (lsh) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        uint32_t c5, v6;
-        res1 = int_lsh(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
-        nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 26: {  /* lsh dir reg (lsh) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 27: {  /* lsh ind reg (lsh) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 28: {  /* lsh imm reg (lsh) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        uint32_t c5, v6;
-        res1 = int_lsh(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
-        nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 29: {  /* mpyi reg reg (mpyi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)((int32_t)(x3 << 8) >> 8)) * ((int64_t)((int32_t)(y4 << 8) >> 8));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 30: {  /* mpyi dir reg (mpyi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 31: {  /* mpyi ind reg (mpyi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 32: {  /* mpyi imm reg (mpyi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)((int32_t)(x3 << 8) >> 8)) * ((int64_t)((int32_t)(y4 << 8) >> 8));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 33: {  /* negb reg reg (negb) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 34: {  /* negb dir reg (negb) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 35: {  /* negb ind reg (negb) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 36: {  /* negb imm reg (negb) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 37: {  /* negi reg reg (negi) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 38: {  /* negi dir reg (negi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 39: {  /* negi ind reg (negi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 40: {  /* negi imm reg (negi) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 41: {  /* subb reg reg (subb) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 42: {  /* subb dir reg (subb) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 43: {  /* subb ind reg (subb) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 44: {  /* subb imm reg (subb) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 45: {  /* subc reg reg (subc) */
-        uint32_t x2 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y3 = ((uint32_t)R[op->o[0].reg]);
-        (void)x2; (void)y3;
-        uint32_t res1;
-        int64_t t4 = (int64_t)x2 - (int64_t)y3;
-        res1 = t4 >= 0 ? (uint32_t)((t4 << 1) | 1) : (x2 << 1);
-        INT_DST(op->o[1].reg, res1);
-        return nxt;
-    }
-    case 46: {  /* subc dir reg (subc) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x4 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y5 = m2;
-        (void)x4; (void)y5;
-        uint32_t res3;
-        int64_t t6 = (int64_t)x4 - (int64_t)y5;
-        res3 = t6 >= 0 ? (uint32_t)((t6 << 1) | 1) : (x4 << 1);
-        INT_DST(op->o[1].reg, res3);
-        return nxt;
-    }
-    case 47: {  /* subc ind reg (subc) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x4 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y5 = m2;
-        (void)x4; (void)y5;
-        uint32_t res3;
-        int64_t t6 = (int64_t)x4 - (int64_t)y5;
-        res3 = t6 >= 0 ? (uint32_t)((t6 << 1) | 1) : (x4 << 1);
-        INT_DST(op->o[1].reg, res3);
-        return nxt;
-    }
-    case 48: {  /* subc imm reg (subc) */
-        uint32_t x2 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y3 = ((uint32_t)op->o[0].val);
-        (void)x2; (void)y3;
-        uint32_t res1;
-        int64_t t4 = (int64_t)x2 - (int64_t)y3;
-        res1 = t4 >= 0 ? (uint32_t)((t4 << 1) | 1) : (x2 << 1);
-        INT_DST(op->o[1].reg, res1);
-        return nxt;
-    }
-    case 49: {  /* subi reg reg (subi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 50: {  /* subi dir reg (subi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 51: {  /* subi ind reg (subi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 52: {  /* subi imm reg (subi) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 53: {  /* subrb reg reg (subrb) */
-        uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 54: {  /* subrb dir reg (subrb) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 55: {  /* subrb ind reg (subrb) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 56: {  /* subrb imm reg (subrb) */
-        uint32_t x3 = ((uint32_t)op->o[0].val);
-        uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 57: {  /* subri reg reg (subri) */
-        uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 58: {  /* subri dir reg (subri) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 59: {  /* subri ind reg (subri) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 60: {  /* subri imm reg (subri) */
-        uint32_t x3 = ((uint32_t)op->o[0].val);
-        uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 61: {  /* and reg reg (and) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 62: {  /* and dir reg (and) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 63: {  /* and ind reg (and) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 64: {  /* and imm reg (and) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 65: {  /* andn reg reg (andn) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & (y4 ^ 0xFFFFFFFFu);
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 66: {  /* andn dir reg (andn) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & (y6 ^ 0xFFFFFFFFu);
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 67: {  /* andn ind reg (andn) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & (y6 ^ 0xFFFFFFFFu);
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 68: {  /* andn imm reg (andn) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & (y4 ^ 0xFFFFFFFFu);
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 69: {  /* not reg reg (not) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = y4 ^ 0xFFFFFFFFu;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 70: {  /* not dir reg (not) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6 ^ 0xFFFFFFFFu;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 71: {  /* not ind reg (not) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6 ^ 0xFFFFFFFFu;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 72: {  /* not imm reg (not) */
-        uint32_t x3 = 0;
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = y4 ^ 0xFFFFFFFFu;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 73: {  /* or reg reg (or) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 | y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 74: {  /* or dir reg (or) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 | y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 75: {  /* or ind reg (or) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 | y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 76: {  /* or imm reg (or) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 | y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 77: {  /* tstb reg reg (tstb) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ABS64(((int64_t)(int32_t)y4));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
     }
-    case 78: {  /* tstb dir reg (tstb) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    return nxt;
+}
+
+/* absi dir reg (absi) */
+static uint32_t op_2(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ABS64(((int64_t)(int32_t)y6));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
     }
-    case 79: {  /* tstb ind reg (tstb) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    return nxt;
+}
+
+/* absi ind reg (absi) */
+static uint32_t op_3(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ABS64(((int64_t)(int32_t)y6));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
     }
-    case 80: {  /* tstb imm reg (tstb) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    return nxt;
+}
+
+/* absi imm reg (absi) */
+static uint32_t op_4(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ABS64(((int64_t)(int32_t)y4));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
     }
-    case 81: {  /* xor reg reg (xor) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 ^ y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 82: {  /* xor dir reg (xor) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 ^ y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 83: {  /* xor ind reg (xor) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 ^ y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 84: {  /* xor imm reg (xor) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)op->o[0].val);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 ^ y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[1].reg, res1);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 85: {  /* absf reg reg (absf) */
-        fres fr3 = fp_absf(&m->fs, R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 86: {  /* absf dir reg (absf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_absf(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 87: {  /* absf ind reg (absf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_absf(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 88: {  /* absf imm reg (absf) */
-        fres fr3 = fp_absf(&m->fs, ((uint64_t)op->o[0].fval));
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 89: {  /* addf reg reg (addf) */
-        fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 90: {  /* addf dir reg (addf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 91: {  /* addf ind reg (addf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 92: {  /* addf imm reg (addf) */
-        fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 93: {  /* cmpf reg reg (cmpf) */
-        uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 94: {  /* cmpf dir reg (cmpf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 95: {  /* cmpf ind reg (cmpf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 96: {  /* cmpf imm reg (cmpf) */
-        uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 97: {  /* fix reg reg (fix) */
-        fres fr = fp_fix(R[op->o[0].reg]);
-        INT_DST(op->o[1].reg, (uint32_t)fr.v);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        }
-        return nxt;
-    }
-    case 98: {  /* fix dir reg (fix) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr = fp_fix(f3);
-        INT_DST(op->o[1].reg, (uint32_t)fr.v);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        }
-        return nxt;
-    }
-    case 99: {  /* fix ind reg (fix) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr = fp_fix(f3);
-        INT_DST(op->o[1].reg, (uint32_t)fr.v);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        }
-        return nxt;
-    }
-    case 100: {  /* fix imm reg (fix) */
-        fres fr = fp_fix(((uint64_t)op->o[0].fval));
-        INT_DST(op->o[1].reg, (uint32_t)fr.v);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        }
-        return nxt;
-    }
-    case 101: {  /* float reg reg (float) */
-        fres fr = fp_float(((uint32_t)R[op->o[0].reg]));
-        R[op->o[1].reg] = fr.v;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        return nxt;
-    }
-    case 102: {  /* float dir reg (float) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        fres fr = fp_float(m2);
-        R[op->o[1].reg] = fr.v;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        return nxt;
-    }
-    case 103: {  /* float ind reg (float) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        fres fr = fp_float(m2);
-        R[op->o[1].reg] = fr.v;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        return nxt;
-    }
-    case 104: {  /* float imm reg (float) */
-        fres fr = fp_float(((uint32_t)op->o[0].val));
-        R[op->o[1].reg] = fr.v;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        return nxt;
-    }
-    case 105: {  /* lde reg reg (lde) */
-        R[op->o[1].reg] = fp_lde(R[op->o[1].reg], R[op->o[0].reg]);
-        return nxt;
-    }
-    case 106: {  /* lde dir reg (lde) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        R[op->o[1].reg] = fp_lde(R[op->o[1].reg], f3);
-        return nxt;
-    }
-    case 107: {  /* lde ind reg (lde) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        R[op->o[1].reg] = fp_lde(R[op->o[1].reg], f3);
-        return nxt;
-    }
-    case 108: {  /* lde imm reg (lde) */
-        R[op->o[1].reg] = fp_lde(R[op->o[1].reg], ((uint64_t)op->o[0].fval));
-        return nxt;
-    }
-    case 109: {  /* ldf reg reg (ldf) */
-        fres fr3; fr3.v = R[op->o[0].reg]; fr3.f = ldf_flags(fr3.v);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 110: {  /* ldf dir reg (ldf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 111: {  /* ldf ind reg (ldf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 112: {  /* ldf imm reg (ldf) */
-        fres fr3; fr3.v = ((uint64_t)op->o[0].fval); fr3.f = ldf_flags(fr3.v);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 113: {  /* ldm reg reg (ldm) */
-        R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], R[op->o[0].reg]);
-        return nxt;
-    }
-    case 114: {  /* ldm dir reg (ldm) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], f3);
-        return nxt;
-    }
-    case 115: {  /* ldm ind reg (ldm) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], f3);
-        return nxt;
-    }
-    case 116: {  /* ldm imm reg (ldm) */
-        R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], ((uint64_t)op->o[0].fval));
-        return nxt;
-    }
-    case 117: {  /* mpyf reg reg (mpyf) */
-        fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 118: {  /* mpyf dir reg (mpyf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 119: {  /* mpyf ind reg (mpyf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 120: {  /* mpyf imm reg (mpyf) */
-        fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 121: {  /* negf reg reg (negf) */
-        fres fr3 = fp_negf(&m->fs, R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 122: {  /* negf dir reg (negf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_negf(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 123: {  /* negf ind reg (negf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_negf(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 124: {  /* negf imm reg (negf) */
-        fres fr3 = fp_negf(&m->fs, ((uint64_t)op->o[0].fval));
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 125: {  /* norm reg reg (norm) */
-        fres fr3 = fp_norm(&m->fs, R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 126: {  /* norm dir reg (norm) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_norm(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 127: {  /* norm ind reg (norm) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_norm(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 128: {  /* norm imm reg (norm) */
-        fres fr3 = fp_norm(&m->fs, ((uint64_t)op->o[0].fval));
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 129: {  /* rnd reg reg (rnd) */
-        fres fr3 = fp_rnd(&m->fs, R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf2 & 0x1a) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 130: {  /* rnd dir reg (rnd) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_rnd(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf5 & 0x1a) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 131: {  /* rnd ind reg (rnd) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_rnd(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf5 & 0x1a) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 132: {  /* rnd imm reg (rnd) */
-        fres fr3 = fp_rnd(&m->fs, ((uint64_t)op->o[0].fval));
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf2 & 0x1a) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 133: {  /* subf reg reg (subf) */
-        fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 134: {  /* subf dir reg (subf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 135: {  /* subf ind reg (subf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 136: {  /* subf imm reg (subf) */
-        fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 137: {  /* subrf reg reg (subrf) */
-        fres fr3 = fp_subf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 138: {  /* subrf dir reg (subrf) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_subf(&m->fs, f3, R[op->o[1].reg]);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 139: {  /* subrf ind reg (subrf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_subf(&m->fs, f3, R[op->o[1].reg]);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 140: {  /* subrf imm reg (subrf) */
-        fres fr3 = fp_subf(&m->fs, ((uint64_t)op->o[0].fval), R[op->o[1].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[1].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 141: {  /* ldfi dir reg (ldfi) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        interlock(m, 0);
-        return nxt;
-    }
-    case 142: {  /* ldfi ind reg (ldfi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        interlock(m, 0);
-        return nxt;
-    }
-    case 143: {  /* ldii dir reg (ldii) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 144: {  /* ldii ind reg (ldii) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[1].reg, res3);
-        if (op->o[1].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 145: {  /* stf reg dir (stf) */
-        uint32_t sv = ext_to_single(R[op->o[0].reg]);
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-        WR(a1, sv);
-        return nxt;
-    }
-    case 146: {  /* stf reg ind (stf) */
-        uint32_t sv = ext_to_single(R[op->o[0].reg]);
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        WR(a1, sv);
-        return nxt;
-    }
-    case 147: {  /* stfi reg dir (stfi) */
-        uint32_t sv = ext_to_single(R[op->o[0].reg]);
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-        WR(a1, sv);
-        interlock(m, 1);
-        return nxt;
-    }
-    case 148: {  /* stfi reg ind (stfi) */
-        uint32_t sv = ext_to_single(R[op->o[0].reg]);
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        WR(a1, sv);
-        interlock(m, 1);
-        return nxt;
-    }
-    case 149: {  /* sti reg dir (sti) */
-        uint32_t sv = ((uint32_t)R[op->o[0].reg]);
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-        WR(a1, sv);
-        return nxt;
-    }
-    case 150: {  /* sti reg ind (sti) */
-        uint32_t sv = ((uint32_t)R[op->o[0].reg]);
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        WR(a1, sv);
-        return nxt;
-    }
-    case 151: {  /* stii reg dir (stii) */
-        uint32_t sv = ((uint32_t)R[op->o[0].reg]);
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-        WR(a1, sv);
-        interlock(m, 1);
-        return nxt;
-    }
-    case 152: {  /* stii reg ind (stii) */
-        uint32_t sv = ((uint32_t)R[op->o[0].reg]);
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        WR(a1, sv);
-        interlock(m, 1);
-        return nxt;
-    }
-    case 153: {  /* push reg (push) */
-        uint32_t sv = ((uint32_t)R[op->o[0].reg]);
-        R[20] = (R[20] + 1) & 0xFFFFFFFFu;
-        uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        WR(a, sv);
-        return nxt;
-    }
-    case 154: {  /* pushf reg (pushf) */
-        uint32_t sv = ext_to_single(R[op->o[0].reg]);
-        R[20] = (R[20] + 1) & 0xFFFFFFFFu;
-        uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        WR(a, sv);
-        return nxt;
-    }
-    case 155: {  /* pop reg (pop) */
-        uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        uint32_t m1 = RD(a);
-        R[20] = (R[20] - 1) & 0xFFFFFFFFu;
-        INT_DST(op->o[0].reg, m1);
-        if (op->o[0].reg < 8) {
-            uint32_t nf = (m1 == 0) << 2 | (m1 >> 31) << 3;
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        }
-        return nxt;
-    }
-    case 156: {  /* popf reg (popf) */
-        uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        uint32_t m1 = RD(a);
-        R[20] = (R[20] - 1) & 0xFFFFFFFFu;
-        R[op->o[0].reg] = single_to_ext(m1);
-        uint32_t nf = ldf_flags(R[op->o[0].reg]);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 157: {  /* rol reg (rol) */
-        uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y4 = 0;
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = (x3 << 1 | x3 >> 31);
-        nf2 = (x3 >> 31) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[0].reg, res1);
-        if (op->o[0].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 158: {  /* rolc reg (rolc) */
-        uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y4 = 0;
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = (x3 << 1 | (uint32_t)(R[21] & 1));
-        nf2 = (x3 >> 31) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[0].reg, res1);
-        if (op->o[0].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 159: {  /* ror reg (ror) */
-        uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y4 = 0;
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = (x3 >> 1 | (x3 & 1) << 31);
-        nf2 = (x3 & 1) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[0].reg, res1);
-        if (op->o[0].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 160: {  /* rorc reg (rorc) */
-        uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y4 = 0;
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = (x3 >> 1 | (uint32_t)(R[21] & 1) << 31);
-        nf2 = (x3 & 1) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[0].reg, res1);
-        if (op->o[0].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 161: {  /* rpts reg (rpts) */
-        rpts_start(m, ((uint32_t)R[op->o[0].reg]), nxt);
-        return nxt;
-    }
-    case 162: {  /* rpts dir (rpts) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        rpts_start(m, m2, nxt);
-        return nxt;
-    }
-    case 163: {  /* rpts ind (rpts) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        rpts_start(m, m2, nxt);
-        return nxt;
-    }
-    case 164: {  /* rpts imm (rpts) */
-        rpts_start(m, ((uint32_t)op->o[0].val), nxt);
-        return nxt;
-    }
-    case 165: {  /* nop reg (nop) */
-        return nxt;
-    }
-    case 166: {  /* nop ind (nop) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        (void)a1;
-        return nxt;
-    }
-    case 167: {  /* iack dir (iack) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        (void)m2;
-        return nxt;
-    }
-    case 168: {  /* iack ind (iack) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        (void)m2;
-        return nxt;
-    }
-    case 169: {  /* idle  (idle) */
-        return idle(m, nxt, 0);
-    }
-    case 170: {  /* idle2  (idle2) */
-        return idle(m, nxt, 1);
-    }
-    case 171: {  /* lopower  (lopower) */
-        lopower(m, 1);
-        return nxt;
-    }
-    case 172: {  /* maxspeed  (maxspeed) */
-        lopower(m, 0);
-        return nxt;
-    }
-    case 173: {  /* sigi  (sigi) */
-        interlock(m, 2);
-        return nxt;
-    }
-    case 174: {  /* swi  (swi) */
-        return swi(m, nxt);
-    }
-    case 175: {  /* addc3 reg reg reg (addc3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4) + ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 176: {  /* addc3 reg ind reg (addc3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 177: {  /* addc3 ind reg reg (addc3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 178: {  /* addc3 ind ind reg (addc3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)(int32_t)x7) + ((int64_t)(int32_t)y8) + ((int64_t)(R[21] & 1));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c11 = (uint32_t)((((int64_t)x7) + ((int64_t)y8) + ((int64_t)(R[21] & 1))) >> 32);
-        if (v10 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c11 = 0;
-        }
-        nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 179: {  /* addf3 reg reg reg (addf3) */
-        fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[2].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 180: {  /* addf3 reg ind reg (addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_addf(&m->fs, f3, R[op->o[0].reg]);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 181: {  /* addf3 ind reg reg (addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 182: {  /* addf3 ind ind reg (addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[0]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fr9 = fp_addf(&m->fs, f3, f6);
-        uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
-        R[op->o[2].reg] = res7;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
-        return nxt;
-    }
-    case 183: {  /* addi3 reg reg reg (addi3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4)) >> 32);
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 184: {  /* addi3 reg ind reg (addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 185: {  /* addi3 ind reg reg (addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 186: {  /* addi3 ind ind reg (addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)(int32_t)x7) + ((int64_t)(int32_t)y8);
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c11 = (uint32_t)((((int64_t)x7) + ((int64_t)y8)) >> 32);
-        if (v10 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c11 = 0;
-        }
-        nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 187: {  /* and3 reg reg reg (and3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 188: {  /* and3 reg ind reg (and3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 189: {  /* and3 ind reg reg (and3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 190: {  /* and3 ind ind reg (and3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        res5 = x7 & y8;
-        nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 191: {  /* andn3 reg reg reg (andn3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & (y4 ^ 0xFFFFFFFFu);
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 192: {  /* andn3 reg ind reg (andn3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & (y6 ^ 0xFFFFFFFFu);
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 193: {  /* andn3 ind reg reg (andn3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & (y6 ^ 0xFFFFFFFFu);
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 194: {  /* andn3 ind ind reg (andn3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        res5 = x7 & (y8 ^ 0xFFFFFFFFu);
-        nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 195: {  /* ash3 reg reg reg (ash3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        uint32_t c5, v6;
-        res1 = int_ash(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
-        nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 196: {  /* ash3 reg ind reg (ash3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 197: {  /* ash3 ind reg reg (ash3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 198: {  /* ash3 ind ind reg (ash3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        uint32_t c9, v10;
-        res5 = int_ash(x7, (int)((y8 & 0x7F) ^ 0x40) - 0x40, &c9, &v10);
-        nf6 = c9 | v10 << 1 | ((res5 == 0) << 2 | (res5 >> 31) << 3);
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 199: {  /* cmpf3 reg reg (cmpf3) */
-        uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 200: {  /* cmpf3 reg ind (cmpf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t nf = fp_cmpf(&m->fs, f3, R[op->o[0].reg]);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 201: {  /* cmpf3 ind reg (cmpf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 202: {  /* cmpf3 ind ind (cmpf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[0]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        uint32_t nf = fp_cmpf(&m->fs, f3, f6);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 203: {  /* cmpi3 reg reg (cmpi3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    return nxt;
+}
+
+/* addc reg reg (addc) */
+static uint32_t op_5(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4) + ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
     }
-    case 204: {  /* cmpi3 reg ind (cmpi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    return nxt;
+}
+
+/* addc dir reg (addc) */
+static uint32_t op_6(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
     }
-    case 205: {  /* cmpi3 ind reg (cmpi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    return nxt;
+}
+
+/* addc ind reg (addc) */
+static uint32_t op_7(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
     }
-    case 206: {  /* cmpi3 ind ind (cmpi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)(int32_t)x7) - ((int64_t)(int32_t)y8);
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c11 = (uint32_t)(((int64_t)x7) < ((int64_t)y8));
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c11 = 0;
-        }
-        nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    return nxt;
+}
+
+/* addc imm reg (addc) */
+static uint32_t op_8(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4) + ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addi reg reg (addi) */
+static uint32_t op_9(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4)) >> 32);
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addi dir reg (addi) */
+static uint32_t op_10(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addi ind reg (addi) */
+static uint32_t op_11(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addi imm reg (addi) */
+static uint32_t op_12(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4)) >> 32);
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ash reg reg (ash) */
+static uint32_t op_13(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    uint32_t c5, v6;
+    res1 = int_ash(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
+    nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ash dir reg (ash) */
+static uint32_t op_14(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ash ind reg (ash) */
+static uint32_t op_15(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ash imm reg (ash) */
+static uint32_t op_16(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    uint32_t c5, v6;
+    res1 = int_ash(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
+    nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* cmpi reg reg (cmpi) */
+static uint32_t op_17(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* cmpi dir reg (cmpi) */
+static uint32_t op_18(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* cmpi ind reg (cmpi) */
+static uint32_t op_19(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* cmpi imm reg (cmpi) */
+static uint32_t op_20(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* ldi reg reg (ldi) */
+static uint32_t op_21(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ldi dir reg (ldi) */
+static uint32_t op_22(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ldi ind reg (ldi) */
+static uint32_t op_23(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ldi imm reg (ldi) */
+static uint32_t op_24(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* lsh reg reg (lsh) */
+static uint32_t op_25(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    uint32_t c5, v6;
+    res1 = int_lsh(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
+    nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* lsh dir reg (lsh) */
+static uint32_t op_26(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* lsh ind reg (lsh) */
+static uint32_t op_27(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* lsh imm reg (lsh) */
+static uint32_t op_28(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    uint32_t c5, v6;
+    res1 = int_lsh(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
+    nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyi reg reg (mpyi) */
+static uint32_t op_29(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)((int32_t)(x3 << 8) >> 8)) * ((int64_t)((int32_t)(y4 << 8) >> 8));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyi dir reg (mpyi) */
+static uint32_t op_30(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyi ind reg (mpyi) */
+static uint32_t op_31(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyi imm reg (mpyi) */
+static uint32_t op_32(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)((int32_t)(x3 << 8) >> 8)) * ((int64_t)((int32_t)(y4 << 8) >> 8));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negb reg reg (negb) */
+static uint32_t op_33(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negb dir reg (negb) */
+static uint32_t op_34(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negb ind reg (negb) */
+static uint32_t op_35(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negb imm reg (negb) */
+static uint32_t op_36(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negi reg reg (negi) */
+static uint32_t op_37(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negi dir reg (negi) */
+static uint32_t op_38(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negi ind reg (negi) */
+static uint32_t op_39(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* negi imm reg (negi) */
+static uint32_t op_40(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb reg reg (subb) */
+static uint32_t op_41(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb dir reg (subb) */
+static uint32_t op_42(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb ind reg (subb) */
+static uint32_t op_43(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb imm reg (subb) */
+static uint32_t op_44(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subc reg reg (subc) */
+static uint32_t op_45(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x2 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y3 = ((uint32_t)R[op->o[0].reg]);
+    (void)x2; (void)y3;
+    uint32_t res1;
+    int64_t t4 = (int64_t)x2 - (int64_t)y3;
+    res1 = t4 >= 0 ? (uint32_t)((t4 << 1) | 1) : (x2 << 1);
+    INT_DST(op->o[1].reg, res1);
+    return nxt;
+}
+
+/* subc dir reg (subc) */
+static uint32_t op_46(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x4 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y5 = m2;
+    (void)x4; (void)y5;
+    uint32_t res3;
+    int64_t t6 = (int64_t)x4 - (int64_t)y5;
+    res3 = t6 >= 0 ? (uint32_t)((t6 << 1) | 1) : (x4 << 1);
+    INT_DST(op->o[1].reg, res3);
+    return nxt;
+}
+
+/* subc ind reg (subc) */
+static uint32_t op_47(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x4 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y5 = m2;
+    (void)x4; (void)y5;
+    uint32_t res3;
+    int64_t t6 = (int64_t)x4 - (int64_t)y5;
+    res3 = t6 >= 0 ? (uint32_t)((t6 << 1) | 1) : (x4 << 1);
+    INT_DST(op->o[1].reg, res3);
+    return nxt;
+}
+
+/* subc imm reg (subc) */
+static uint32_t op_48(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x2 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y3 = ((uint32_t)op->o[0].val);
+    (void)x2; (void)y3;
+    uint32_t res1;
+    int64_t t4 = (int64_t)x2 - (int64_t)y3;
+    res1 = t4 >= 0 ? (uint32_t)((t4 << 1) | 1) : (x2 << 1);
+    INT_DST(op->o[1].reg, res1);
+    return nxt;
+}
+
+/* subi reg reg (subi) */
+static uint32_t op_49(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subi dir reg (subi) */
+static uint32_t op_50(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subi ind reg (subi) */
+static uint32_t op_51(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subi imm reg (subi) */
+static uint32_t op_52(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subrb reg reg (subrb) */
+static uint32_t op_53(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subrb dir reg (subrb) */
+static uint32_t op_54(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subrb ind reg (subrb) */
+static uint32_t op_55(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subrb imm reg (subrb) */
+static uint32_t op_56(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)op->o[0].val);
+    uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subri reg reg (subri) */
+static uint32_t op_57(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subri dir reg (subri) */
+static uint32_t op_58(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subri ind reg (subri) */
+static uint32_t op_59(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subri imm reg (subri) */
+static uint32_t op_60(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)op->o[0].val);
+    uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[1].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* and reg reg (and) */
+static uint32_t op_61(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* and dir reg (and) */
+static uint32_t op_62(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* and ind reg (and) */
+static uint32_t op_63(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* and imm reg (and) */
+static uint32_t op_64(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* andn reg reg (andn) */
+static uint32_t op_65(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & (y4 ^ 0xFFFFFFFFu);
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* andn dir reg (andn) */
+static uint32_t op_66(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & (y6 ^ 0xFFFFFFFFu);
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* andn ind reg (andn) */
+static uint32_t op_67(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & (y6 ^ 0xFFFFFFFFu);
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* andn imm reg (andn) */
+static uint32_t op_68(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & (y4 ^ 0xFFFFFFFFu);
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* not reg reg (not) */
+static uint32_t op_69(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = y4 ^ 0xFFFFFFFFu;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* not dir reg (not) */
+static uint32_t op_70(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6 ^ 0xFFFFFFFFu;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* not ind reg (not) */
+static uint32_t op_71(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6 ^ 0xFFFFFFFFu;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* not imm reg (not) */
+static uint32_t op_72(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = 0;
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = y4 ^ 0xFFFFFFFFu;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or reg reg (or) */
+static uint32_t op_73(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 | y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or dir reg (or) */
+static uint32_t op_74(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 | y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or ind reg (or) */
+static uint32_t op_75(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 | y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or imm reg (or) */
+static uint32_t op_76(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 | y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* tstb reg reg (tstb) */
+static uint32_t op_77(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* tstb dir reg (tstb) */
+static uint32_t op_78(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* tstb ind reg (tstb) */
+static uint32_t op_79(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* tstb imm reg (tstb) */
+static uint32_t op_80(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* xor reg reg (xor) */
+static uint32_t op_81(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 ^ y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* xor dir reg (xor) */
+static uint32_t op_82(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 ^ y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* xor ind reg (xor) */
+static uint32_t op_83(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 ^ y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* xor imm reg (xor) */
+static uint32_t op_84(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)op->o[0].val);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 ^ y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[1].reg, res1);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* absf reg reg (absf) */
+static uint32_t op_85(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_absf(&m->fs, R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* absf dir reg (absf) */
+static uint32_t op_86(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_absf(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* absf ind reg (absf) */
+static uint32_t op_87(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_absf(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* absf imm reg (absf) */
+static uint32_t op_88(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_absf(&m->fs, ((uint64_t)op->o[0].fval));
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* addf reg reg (addf) */
+static uint32_t op_89(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* addf dir reg (addf) */
+static uint32_t op_90(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* addf ind reg (addf) */
+static uint32_t op_91(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* addf imm reg (addf) */
+static uint32_t op_92(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* cmpf reg reg (cmpf) */
+static uint32_t op_93(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* cmpf dir reg (cmpf) */
+static uint32_t op_94(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* cmpf ind reg (cmpf) */
+static uint32_t op_95(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* cmpf imm reg (cmpf) */
+static uint32_t op_96(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* fix reg reg (fix) */
+static uint32_t op_97(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr = fp_fix(R[op->o[0].reg]);
+    INT_DST(op->o[1].reg, (uint32_t)fr.v);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    }
+    return nxt;
+}
+
+/* fix dir reg (fix) */
+static uint32_t op_98(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr = fp_fix(f3);
+    INT_DST(op->o[1].reg, (uint32_t)fr.v);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    }
+    return nxt;
+}
+
+/* fix ind reg (fix) */
+static uint32_t op_99(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr = fp_fix(f3);
+    INT_DST(op->o[1].reg, (uint32_t)fr.v);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    }
+    return nxt;
+}
+
+/* fix imm reg (fix) */
+static uint32_t op_100(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr = fp_fix(((uint64_t)op->o[0].fval));
+    INT_DST(op->o[1].reg, (uint32_t)fr.v);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    }
+    return nxt;
+}
+
+/* float reg reg (float) */
+static uint32_t op_101(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr = fp_float(((uint32_t)R[op->o[0].reg]));
+    R[op->o[1].reg] = fr.v;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    return nxt;
+}
+
+/* float dir reg (float) */
+static uint32_t op_102(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    fres fr = fp_float(m2);
+    R[op->o[1].reg] = fr.v;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    return nxt;
+}
+
+/* float ind reg (float) */
+static uint32_t op_103(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    fres fr = fp_float(m2);
+    R[op->o[1].reg] = fr.v;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    return nxt;
+}
+
+/* float imm reg (float) */
+static uint32_t op_104(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr = fp_float(((uint32_t)op->o[0].val));
+    R[op->o[1].reg] = fr.v;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    return nxt;
+}
+
+/* lde reg reg (lde) */
+static uint32_t op_105(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    R[op->o[1].reg] = fp_lde(R[op->o[1].reg], R[op->o[0].reg]);
+    return nxt;
+}
+
+/* lde dir reg (lde) */
+static uint32_t op_106(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    R[op->o[1].reg] = fp_lde(R[op->o[1].reg], f3);
+    return nxt;
+}
+
+/* lde ind reg (lde) */
+static uint32_t op_107(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    R[op->o[1].reg] = fp_lde(R[op->o[1].reg], f3);
+    return nxt;
+}
+
+/* lde imm reg (lde) */
+static uint32_t op_108(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    R[op->o[1].reg] = fp_lde(R[op->o[1].reg], ((uint64_t)op->o[0].fval));
+    return nxt;
+}
+
+/* ldf reg reg (ldf) */
+static uint32_t op_109(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3; fr3.v = R[op->o[0].reg]; fr3.f = ldf_flags(fr3.v);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* ldf dir reg (ldf) */
+static uint32_t op_110(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* ldf ind reg (ldf) */
+static uint32_t op_111(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* ldf imm reg (ldf) */
+static uint32_t op_112(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3; fr3.v = ((uint64_t)op->o[0].fval); fr3.f = ldf_flags(fr3.v);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* ldm reg reg (ldm) */
+static uint32_t op_113(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], R[op->o[0].reg]);
+    return nxt;
+}
+
+/* ldm dir reg (ldm) */
+static uint32_t op_114(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], f3);
+    return nxt;
+}
+
+/* ldm ind reg (ldm) */
+static uint32_t op_115(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], f3);
+    return nxt;
+}
+
+/* ldm imm reg (ldm) */
+static uint32_t op_116(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], ((uint64_t)op->o[0].fval));
+    return nxt;
+}
+
+/* mpyf reg reg (mpyf) */
+static uint32_t op_117(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* mpyf dir reg (mpyf) */
+static uint32_t op_118(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* mpyf ind reg (mpyf) */
+static uint32_t op_119(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* mpyf imm reg (mpyf) */
+static uint32_t op_120(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* negf reg reg (negf) */
+static uint32_t op_121(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_negf(&m->fs, R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* negf dir reg (negf) */
+static uint32_t op_122(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_negf(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* negf ind reg (negf) */
+static uint32_t op_123(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_negf(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* negf imm reg (negf) */
+static uint32_t op_124(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_negf(&m->fs, ((uint64_t)op->o[0].fval));
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* norm reg reg (norm) */
+static uint32_t op_125(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_norm(&m->fs, R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* norm dir reg (norm) */
+static uint32_t op_126(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_norm(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* norm ind reg (norm) */
+static uint32_t op_127(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_norm(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* norm imm reg (norm) */
+static uint32_t op_128(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_norm(&m->fs, ((uint64_t)op->o[0].fval));
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* rnd reg reg (rnd) */
+static uint32_t op_129(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_rnd(&m->fs, R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf2 & 0x1a) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* rnd dir reg (rnd) */
+static uint32_t op_130(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_rnd(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf5 & 0x1a) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* rnd ind reg (rnd) */
+static uint32_t op_131(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_rnd(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf5 & 0x1a) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* rnd imm reg (rnd) */
+static uint32_t op_132(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_rnd(&m->fs, ((uint64_t)op->o[0].fval));
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf2 & 0x1a) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* subf reg reg (subf) */
+static uint32_t op_133(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* subf dir reg (subf) */
+static uint32_t op_134(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* subf ind reg (subf) */
+static uint32_t op_135(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* subf imm reg (subf) */
+static uint32_t op_136(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* subrf reg reg (subrf) */
+static uint32_t op_137(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_subf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* subrf dir reg (subrf) */
+static uint32_t op_138(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_subf(&m->fs, f3, R[op->o[1].reg]);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* subrf ind reg (subrf) */
+static uint32_t op_139(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_subf(&m->fs, f3, R[op->o[1].reg]);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* subrf imm reg (subrf) */
+static uint32_t op_140(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_subf(&m->fs, ((uint64_t)op->o[0].fval), R[op->o[1].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[1].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* ldfi dir reg (ldfi) */
+static uint32_t op_141(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    interlock(m, 0);
+    return nxt;
+}
+
+/* ldfi ind reg (ldfi) */
+static uint32_t op_142(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    interlock(m, 0);
+    return nxt;
+}
+
+/* ldii dir reg (ldii) */
+static uint32_t op_143(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ldii ind reg (ldii) */
+static uint32_t op_144(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[1].reg, res3);
+    if (op->o[1].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* stf reg dir (stf) */
+static uint32_t op_145(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ext_to_single(R[op->o[0].reg]);
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
+    WR(a1, sv);
+    return nxt;
+}
+
+/* stf reg ind (stf) */
+static uint32_t op_146(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ext_to_single(R[op->o[0].reg]);
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    WR(a1, sv);
+    return nxt;
+}
+
+/* stfi reg dir (stfi) */
+static uint32_t op_147(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ext_to_single(R[op->o[0].reg]);
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
+    WR(a1, sv);
+    interlock(m, 1);
+    return nxt;
+}
+
+/* stfi reg ind (stfi) */
+static uint32_t op_148(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ext_to_single(R[op->o[0].reg]);
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    WR(a1, sv);
+    interlock(m, 1);
+    return nxt;
+}
+
+/* sti reg dir (sti) */
+static uint32_t op_149(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ((uint32_t)R[op->o[0].reg]);
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
+    WR(a1, sv);
+    return nxt;
+}
+
+/* sti reg ind (sti) */
+static uint32_t op_150(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ((uint32_t)R[op->o[0].reg]);
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    WR(a1, sv);
+    return nxt;
+}
+
+/* stii reg dir (stii) */
+static uint32_t op_151(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ((uint32_t)R[op->o[0].reg]);
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
+    WR(a1, sv);
+    interlock(m, 1);
+    return nxt;
+}
+
+/* stii reg ind (stii) */
+static uint32_t op_152(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ((uint32_t)R[op->o[0].reg]);
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    WR(a1, sv);
+    interlock(m, 1);
+    return nxt;
+}
+
+/* push reg (push) */
+static uint32_t op_153(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ((uint32_t)R[op->o[0].reg]);
+    R[20] = (R[20] + 1) & 0xFFFFFFFFu;
+    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+    WR(a, sv);
+    return nxt;
+}
+
+/* pushf reg (pushf) */
+static uint32_t op_154(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t sv = ext_to_single(R[op->o[0].reg]);
+    R[20] = (R[20] + 1) & 0xFFFFFFFFu;
+    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+    WR(a, sv);
+    return nxt;
+}
+
+/* pop reg (pop) */
+static uint32_t op_155(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+    uint32_t m1 = RD(a);
+    R[20] = (R[20] - 1) & 0xFFFFFFFFu;
+    INT_DST(op->o[0].reg, m1);
+    if (op->o[0].reg < 8) {
+        uint32_t nf = (m1 == 0) << 2 | (m1 >> 31) << 3;
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    }
+    return nxt;
+}
+
+/* popf reg (popf) */
+static uint32_t op_156(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+    uint32_t m1 = RD(a);
+    R[20] = (R[20] - 1) & 0xFFFFFFFFu;
+    R[op->o[0].reg] = single_to_ext(m1);
+    uint32_t nf = ldf_flags(R[op->o[0].reg]);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* rol reg (rol) */
+static uint32_t op_157(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y4 = 0;
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = (x3 << 1 | x3 >> 31);
+    nf2 = (x3 >> 31) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[0].reg, res1);
+    if (op->o[0].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* rolc reg (rolc) */
+static uint32_t op_158(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y4 = 0;
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = (x3 << 1 | (uint32_t)(R[21] & 1));
+    nf2 = (x3 >> 31) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[0].reg, res1);
+    if (op->o[0].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ror reg (ror) */
+static uint32_t op_159(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y4 = 0;
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = (x3 >> 1 | (x3 & 1) << 31);
+    nf2 = (x3 & 1) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[0].reg, res1);
+    if (op->o[0].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* rorc reg (rorc) */
+static uint32_t op_160(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y4 = 0;
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = (x3 >> 1 | (uint32_t)(R[21] & 1) << 31);
+    nf2 = (x3 & 1) | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[0].reg, res1);
+    if (op->o[0].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* rpts reg (rpts) */
+static uint32_t op_161(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    rpts_start(m, ((uint32_t)R[op->o[0].reg]), nxt);
+    return nxt;
+}
+
+/* rpts dir (rpts) */
+static uint32_t op_162(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    rpts_start(m, m2, nxt);
+    return nxt;
+}
+
+/* rpts ind (rpts) */
+static uint32_t op_163(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    rpts_start(m, m2, nxt);
+    return nxt;
+}
+
+/* rpts imm (rpts) */
+static uint32_t op_164(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    rpts_start(m, ((uint32_t)op->o[0].val), nxt);
+    return nxt;
+}
+
+/* nop reg (nop) */
+static uint32_t op_165(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    return nxt;
+}
+
+/* nop ind (nop) */
+static uint32_t op_166(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    (void)a1;
+    return nxt;
+}
+
+/* iack dir (iack) */
+static uint32_t op_167(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    (void)m2;
+    return nxt;
+}
+
+/* iack ind (iack) */
+static uint32_t op_168(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    (void)m2;
+    return nxt;
+}
+
+/* idle  (idle) */
+static uint32_t op_169(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    return idle(m, nxt, 0);
+}
+
+/* idle2  (idle2) */
+static uint32_t op_170(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    return idle(m, nxt, 1);
+}
+
+/* lopower  (lopower) */
+static uint32_t op_171(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    lopower(m, 1);
+    return nxt;
+}
+
+/* maxspeed  (maxspeed) */
+static uint32_t op_172(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    lopower(m, 0);
+    return nxt;
+}
+
+/* sigi  (sigi) */
+static uint32_t op_173(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    interlock(m, 2);
+    return nxt;
+}
+
+/* swi  (swi) */
+static uint32_t op_174(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    return swi(m, nxt);
+}
+
+/* addc3 reg reg reg (addc3) */
+static uint32_t op_175(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4) + ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addc3 reg ind reg (addc3) */
+static uint32_t op_176(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addc3 ind reg reg (addc3) */
+static uint32_t op_177(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6) + ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addc3 ind ind reg (addc3) */
+static uint32_t op_178(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)(int32_t)x7) + ((int64_t)(int32_t)y8) + ((int64_t)(R[21] & 1));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c11 = (uint32_t)((((int64_t)x7) + ((int64_t)y8) + ((int64_t)(R[21] & 1))) >> 32);
+    if (v10 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c11 = 0;
+    }
+    nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
         R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        return nxt;
     }
-    case 207: {  /* lsh3 reg reg reg (lsh3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        uint32_t c5, v6;
-        res1 = int_lsh(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
-        nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
+    return nxt;
+}
+
+/* addf3 reg reg reg (addf3) */
+static uint32_t op_179(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[2].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* addf3 reg ind reg (addf3) */
+static uint32_t op_180(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_addf(&m->fs, f3, R[op->o[0].reg]);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* addf3 ind reg reg (addf3) */
+static uint32_t op_181(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* addf3 ind ind reg (addf3) */
+static uint32_t op_182(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[0]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fr9 = fp_addf(&m->fs, f3, f6);
+    uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
+    R[op->o[2].reg] = res7;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
+    return nxt;
+}
+
+/* addi3 reg reg reg (addi3) */
+static uint32_t op_183(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) + ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)((((int64_t)x3) + ((int64_t)y4)) >> 32);
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
     }
-    case 208: {  /* lsh3 reg ind reg (lsh3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     }
-    case 209: {  /* lsh3 ind reg reg (lsh3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
+    return nxt;
+}
+
+/* addi3 reg ind reg (addi3) */
+static uint32_t op_184(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
     }
-    case 210: {  /* lsh3 ind ind reg (lsh3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        uint32_t c9, v10;
-        res5 = int_lsh(x7, (int)((y8 & 0x7F) ^ 0x40) - 0x40, &c9, &v10);
-        nf6 = c9 | v10 << 1 | ((res5 == 0) << 2 | (res5 >> 31) << 3);
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    case 211: {  /* mpyf3 reg reg reg (mpyf3) */
-        fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[2].reg] = res1;
+    return nxt;
+}
+
+/* addi3 ind reg reg (addi3) */
+static uint32_t op_185(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* addi3 ind ind reg (addi3) */
+static uint32_t op_186(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)(int32_t)x7) + ((int64_t)(int32_t)y8);
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c11 = (uint32_t)((((int64_t)x7) + ((int64_t)y8)) >> 32);
+    if (v10 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c11 = 0;
+    }
+    nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* and3 reg reg reg (and3) */
+static uint32_t op_187(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
     }
-    case 212: {  /* mpyf3 reg ind reg (mpyf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_mpyf(&m->fs, f3, R[op->o[0].reg]);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 213: {  /* mpyf3 ind reg reg (mpyf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 214: {  /* mpyf3 ind ind reg (mpyf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[0]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fr9 = fp_mpyf(&m->fs, f3, f6);
-        uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
-        R[op->o[2].reg] = res7;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
-        return nxt;
-    }
-    case 215: {  /* mpyi3 reg reg reg (mpyi3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)((int32_t)(x3 << 8) >> 8)) * ((int64_t)((int32_t)(y4 << 8) >> 8));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 216: {  /* mpyi3 reg ind reg (mpyi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 217: {  /* mpyi3 ind reg reg (mpyi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 218: {  /* mpyi3 ind ind reg (mpyi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 219: {  /* or3 reg reg reg (or3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 | y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 220: {  /* or3 reg ind reg (or3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 | y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 221: {  /* or3 ind reg reg (or3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 | y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 222: {  /* or3 ind ind reg (or3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        res5 = x7 | y8;
-        nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 223: {  /* subb3 reg reg reg (subb3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 224: {  /* subb3 reg ind reg (subb3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 225: {  /* subb3 ind reg reg (subb3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 226: {  /* subb3 ind ind reg (subb3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)(int32_t)x7) - ((int64_t)(int32_t)y8) - ((int64_t)(R[21] & 1));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c11 = (uint32_t)(((int64_t)x7) < ((int64_t)y8) + ((int64_t)(R[21] & 1)));
-        if (v10 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c11 = 0;
-        }
-        nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 227: {  /* subf3 reg reg reg (subf3) */
-        fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
-        uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
-        R[op->o[2].reg] = res1;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 228: {  /* subf3 reg ind reg (subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_subf(&m->fs, f3, R[op->o[0].reg]);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 229: {  /* subf3 ind reg reg (subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 230: {  /* subf3 ind ind reg (subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[0]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fr9 = fp_subf(&m->fs, f3, f6);
-        uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
-        R[op->o[2].reg] = res7;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
-        return nxt;
-    }
-    case 231: {  /* subi3 reg reg reg (subi3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
-        res1 = (uint32_t)t5;
-        uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
-        if (v6 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c7 = 0;
-        }
-        nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 232: {  /* subi3 reg ind reg (subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 233: {  /* subi3 ind reg reg (subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 234: {  /* subi3 ind ind reg (subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)(int32_t)x7) - ((int64_t)(int32_t)y8);
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c11 = (uint32_t)(((int64_t)x7) < ((int64_t)y8));
-        if (v10 && (R[21] & 0x80)) {
-            if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c11 = 0;
-        }
-        nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
-    }
-    case 235: {  /* tstb3 reg reg (tstb3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 & y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        return nxt;
-    }
-    case 236: {  /* tstb3 reg ind (tstb3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    return nxt;
+}
+
+/* and3 reg ind reg (and3) */
+static uint32_t op_188(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
     }
-    case 237: {  /* tstb3 ind reg (tstb3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    return nxt;
+}
+
+/* and3 ind reg reg (and3) */
+static uint32_t op_189(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
     }
-    case 238: {  /* tstb3 ind ind (tstb3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        res5 = x7 & y8;
-        nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    return nxt;
+}
+
+/* and3 ind ind reg (and3) */
+static uint32_t op_190(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    res5 = x7 & y8;
+    nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        return nxt;
     }
-    case 239: {  /* xor3 reg reg reg (xor3) */
-        uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
-        (void)x3; (void)y4;
-        uint32_t res1;
-        uint32_t nf2 = 0;
-        res1 = x3 ^ y4;
-        nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
-        INT_DST(op->o[2].reg, res1);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
-        }
-        return nxt;
+    return nxt;
+}
+
+/* andn3 reg reg reg (andn3) */
+static uint32_t op_191(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & (y4 ^ 0xFFFFFFFFu);
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     }
-    case 240: {  /* xor3 reg ind reg (xor3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 ^ y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
+    return nxt;
+}
+
+/* andn3 reg ind reg (andn3) */
+static uint32_t op_192(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & (y6 ^ 0xFFFFFFFFu);
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    case 241: {  /* xor3 ind reg reg (xor3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 ^ y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        INT_DST(op->o[2].reg, res3);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        }
-        return nxt;
+    return nxt;
+}
+
+/* andn3 ind reg reg (andn3) */
+static uint32_t op_193(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & (y6 ^ 0xFFFFFFFFu);
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    case 242: {  /* xor3 ind ind reg (xor3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[0]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        res5 = x7 ^ y8;
-        nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
-        INT_DST(op->o[2].reg, res5);
-        if (op->o[2].reg < 8) {
-            R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
-        }
-        return nxt;
+    return nxt;
+}
+
+/* andn3 ind ind reg (andn3) */
+static uint32_t op_194(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    res5 = x7 & (y8 ^ 0xFFFFFFFFu);
+    nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
     }
-    case 243: {  /* ldf{c} reg reg (ldfcond) */
-        if (COND(op->cond)) R[op->o[1].reg] = R[op->o[0].reg];
-        return nxt;
+    return nxt;
+}
+
+/* ash3 reg reg reg (ash3) */
+static uint32_t op_195(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    uint32_t c5, v6;
+    res1 = int_ash(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
+    nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     }
-    case 244: {  /* ldf{c} dir reg (ldfcond) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        if (COND(op->cond)) R[op->o[1].reg] = f3;
-        return nxt;
+    return nxt;
+}
+
+/* ash3 reg ind reg (ash3) */
+static uint32_t op_196(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    case 245: {  /* ldf{c} ind reg (ldfcond) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        if (COND(op->cond)) R[op->o[1].reg] = f3;
-        return nxt;
+    return nxt;
+}
+
+/* ash3 ind reg reg (ash3) */
+static uint32_t op_197(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    case 246: {  /* ldf{c} imm reg (ldfcond) */
-        if (COND(op->cond)) R[op->o[1].reg] = ((uint64_t)op->o[0].fval);
-        return nxt;
+    return nxt;
+}
+
+/* ash3 ind ind reg (ash3) */
+static uint32_t op_198(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    uint32_t c9, v10;
+    res5 = int_ash(x7, (int)((y8 & 0x7F) ^ 0x40) - 0x40, &c9, &v10);
+    nf6 = c9 | v10 << 1 | ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
     }
-    case 247: {  /* ldi{c} reg reg (ldicond) */
-        uint32_t x2 = 0;
-        uint32_t y3 = ((uint32_t)R[op->o[0].reg]);
-        (void)x2; (void)y3;
-        uint32_t res1;
-        res1 = y3;
-        if (COND(op->cond)) INT_DST(op->o[1].reg, res1);
-        return nxt;
+    return nxt;
+}
+
+/* cmpf3 reg reg (cmpf3) */
+static uint32_t op_199(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* cmpf3 reg ind (cmpf3) */
+static uint32_t op_200(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t nf = fp_cmpf(&m->fs, f3, R[op->o[0].reg]);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* cmpf3 ind reg (cmpf3) */
+static uint32_t op_201(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* cmpf3 ind ind (cmpf3) */
+static uint32_t op_202(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[0]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    uint32_t nf = fp_cmpf(&m->fs, f3, f6);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* cmpi3 reg reg (cmpi3) */
+static uint32_t op_203(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
     }
-    case 248: {  /* ldi{c} dir reg (ldicond) */
-        uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-        uint32_t m2 = RD(a1);
-        uint32_t x4 = 0;
-        uint32_t y5 = m2;
-        (void)x4; (void)y5;
-        uint32_t res3;
-        res3 = y5;
-        if (COND(op->cond)) INT_DST(op->o[1].reg, res3);
-        return nxt;
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* cmpi3 reg ind (cmpi3) */
+static uint32_t op_204(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
     }
-    case 249: {  /* ldi{c} ind reg (ldicond) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x4 = 0;
-        uint32_t y5 = m2;
-        (void)x4; (void)y5;
-        uint32_t res3;
-        res3 = y5;
-        if (COND(op->cond)) INT_DST(op->o[1].reg, res3);
-        return nxt;
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* cmpi3 ind reg (cmpi3) */
+static uint32_t op_205(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
     }
-    case 250: {  /* ldi{c} imm reg (ldicond) */
-        uint32_t x2 = 0;
-        uint32_t y3 = ((uint32_t)op->o[0].val);
-        (void)x2; (void)y3;
-        uint32_t res1;
-        res1 = y3;
-        if (COND(op->cond)) INT_DST(op->o[1].reg, res1);
-        return nxt;
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* cmpi3 ind ind (cmpi3) */
+static uint32_t op_206(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)(int32_t)x7) - ((int64_t)(int32_t)y8);
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c11 = (uint32_t)(((int64_t)x7) < ((int64_t)y8));
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c11 = 0;
     }
-    case 251: {  /* br imm (br) */
-        return (uint32_t)op->o[0].val;
+    nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    return nxt;
+}
+
+/* lsh3 reg reg reg (lsh3) */
+static uint32_t op_207(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    uint32_t c5, v6;
+    res1 = int_lsh(x3, (int)((y4 & 0x7F) ^ 0x40) - 0x40, &c5, &v6);
+    nf2 = c5 | v6 << 1 | ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     }
-    case 252: {  /* brd imm (brd) */
-        delayed(m, (int64_t)op->o[0].val);
-        return nxt;
+    return nxt;
+}
+
+/* lsh3 reg ind reg (lsh3) */
+static uint32_t op_208(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    case 253: {  /* call imm (call) */
+    return nxt;
+}
+
+/* lsh3 ind reg reg (lsh3) */
+static uint32_t op_209(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* lsh3 ind ind reg (lsh3) */
+static uint32_t op_210(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    uint32_t c9, v10;
+    res5 = int_lsh(x7, (int)((y8 & 0x7F) ^ 0x40) - 0x40, &c9, &v10);
+    nf6 = c9 | v10 << 1 | ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyf3 reg reg reg (mpyf3) */
+static uint32_t op_211(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[2].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3 reg ind reg (mpyf3) */
+static uint32_t op_212(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_mpyf(&m->fs, f3, R[op->o[0].reg]);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3 ind reg reg (mpyf3) */
+static uint32_t op_213(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3 ind ind reg (mpyf3) */
+static uint32_t op_214(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[0]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fr9 = fp_mpyf(&m->fs, f3, f6);
+    uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
+    R[op->o[2].reg] = res7;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3 reg reg reg (mpyi3) */
+static uint32_t op_215(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)((int32_t)(x3 << 8) >> 8)) * ((int64_t)((int32_t)(y4 << 8) >> 8));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf2 = v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyi3 reg ind reg (mpyi3) */
+static uint32_t op_216(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyi3 ind reg reg (mpyi3) */
+static uint32_t op_217(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* mpyi3 ind ind reg (mpyi3) */
+static uint32_t op_218(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+    }
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or3 reg reg reg (or3) */
+static uint32_t op_219(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 | y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or3 reg ind reg (or3) */
+static uint32_t op_220(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 | y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or3 ind reg reg (or3) */
+static uint32_t op_221(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 | y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* or3 ind ind reg (or3) */
+static uint32_t op_222(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    res5 = x7 | y8;
+    nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb3 reg reg reg (subb3) */
+static uint32_t op_223(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4) - ((int64_t)(R[21] & 1));
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4) + ((int64_t)(R[21] & 1)));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb3 reg ind reg (subb3) */
+static uint32_t op_224(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb3 ind reg reg (subb3) */
+static uint32_t op_225(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6) - ((int64_t)(R[21] & 1));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6) + ((int64_t)(R[21] & 1)));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subb3 ind ind reg (subb3) */
+static uint32_t op_226(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)(int32_t)x7) - ((int64_t)(int32_t)y8) - ((int64_t)(R[21] & 1));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c11 = (uint32_t)(((int64_t)x7) < ((int64_t)y8) + ((int64_t)(R[21] & 1)));
+    if (v10 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c11 = 0;
+    }
+    nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subf3 reg reg reg (subf3) */
+static uint32_t op_227(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
+    uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
+    R[op->o[2].reg] = res1;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* subf3 reg ind reg (subf3) */
+static uint32_t op_228(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_subf(&m->fs, f3, R[op->o[0].reg]);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* subf3 ind reg reg (subf3) */
+static uint32_t op_229(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* subf3 ind ind reg (subf3) */
+static uint32_t op_230(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[0]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fr9 = fp_subf(&m->fs, f3, f6);
+    uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
+    R[op->o[2].reg] = res7;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
+    return nxt;
+}
+
+/* subi3 reg reg reg (subi3) */
+static uint32_t op_231(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    int64_t t5 = ((int64_t)(int32_t)x3) - ((int64_t)(int32_t)y4);
+    res1 = (uint32_t)t5;
+    uint32_t v6 = (t5 >= -0x80000000LL && t5 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c7 = (uint32_t)(((int64_t)x3) < ((int64_t)y4));
+    if (v6 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res1 = t5 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c7 = 0;
+    }
+    nf2 = c7 | v6 << 1 | (m->cfg.int_overflow_z_exact ? (t5 == 0) : (res1 == 0)) << 2 | (t5 < 0) << 3;
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subi3 reg ind reg (subi3) */
+static uint32_t op_232(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subi3 ind reg reg (subi3) */
+static uint32_t op_233(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
+    }
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* subi3 ind ind reg (subi3) */
+static uint32_t op_234(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)(int32_t)x7) - ((int64_t)(int32_t)y8);
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c11 = (uint32_t)(((int64_t)x7) < ((int64_t)y8));
+    if (v10 && (R[21] & 0x80)) {
+        if ((op->o[2].reg < 8) || m->cfg.ovm_all_destinations) res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c11 = 0;
+    }
+    nf6 = c11 | v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* tstb3 reg reg (tstb3) */
+static uint32_t op_235(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 & y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    return nxt;
+}
+
+/* tstb3 reg ind (tstb3) */
+static uint32_t op_236(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* tstb3 ind reg (tstb3) */
+static uint32_t op_237(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* tstb3 ind ind (tstb3) */
+static uint32_t op_238(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    res5 = x7 & y8;
+    nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    return nxt;
+}
+
+/* xor3 reg reg reg (xor3) */
+static uint32_t op_239(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
+    (void)x3; (void)y4;
+    uint32_t res1;
+    uint32_t nf2 = 0;
+    res1 = x3 ^ y4;
+    nf2 = ((res1 == 0) << 2 | (res1 >> 31) << 3);
+    INT_DST(op->o[2].reg, res1);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* xor3 reg ind reg (xor3) */
+static uint32_t op_240(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 ^ y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* xor3 ind reg reg (xor3) */
+static uint32_t op_241(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 ^ y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    INT_DST(op->o[2].reg, res3);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* xor3 ind ind reg (xor3) */
+static uint32_t op_242(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[0]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    res5 = x7 ^ y8;
+    nf6 = ((res5 == 0) << 2 | (res5 >> 31) << 3);
+    INT_DST(op->o[2].reg, res5);
+    if (op->o[2].reg < 8) {
+        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
+    }
+    return nxt;
+}
+
+/* ldf{c} reg reg (ldfcond) */
+static uint32_t op_243(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    if (COND(op->cond)) R[op->o[1].reg] = R[op->o[0].reg];
+    return nxt;
+}
+
+/* ldf{c} dir reg (ldfcond) */
+static uint32_t op_244(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    if (COND(op->cond)) R[op->o[1].reg] = f3;
+    return nxt;
+}
+
+/* ldf{c} ind reg (ldfcond) */
+static uint32_t op_245(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    if (COND(op->cond)) R[op->o[1].reg] = f3;
+    return nxt;
+}
+
+/* ldf{c} imm reg (ldfcond) */
+static uint32_t op_246(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    if (COND(op->cond)) R[op->o[1].reg] = ((uint64_t)op->o[0].fval);
+    return nxt;
+}
+
+/* ldi{c} reg reg (ldicond) */
+static uint32_t op_247(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x2 = 0;
+    uint32_t y3 = ((uint32_t)R[op->o[0].reg]);
+    (void)x2; (void)y3;
+    uint32_t res1;
+    res1 = y3;
+    if (COND(op->cond)) INT_DST(op->o[1].reg, res1);
+    return nxt;
+}
+
+/* ldi{c} dir reg (ldicond) */
+static uint32_t op_248(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
+    uint32_t m2 = RD(a1);
+    uint32_t x4 = 0;
+    uint32_t y5 = m2;
+    (void)x4; (void)y5;
+    uint32_t res3;
+    res3 = y5;
+    if (COND(op->cond)) INT_DST(op->o[1].reg, res3);
+    return nxt;
+}
+
+/* ldi{c} ind reg (ldicond) */
+static uint32_t op_249(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x4 = 0;
+    uint32_t y5 = m2;
+    (void)x4; (void)y5;
+    uint32_t res3;
+    res3 = y5;
+    if (COND(op->cond)) INT_DST(op->o[1].reg, res3);
+    return nxt;
+}
+
+/* ldi{c} imm reg (ldicond) */
+static uint32_t op_250(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t x2 = 0;
+    uint32_t y3 = ((uint32_t)op->o[0].val);
+    (void)x2; (void)y3;
+    uint32_t res1;
+    res1 = y3;
+    if (COND(op->cond)) INT_DST(op->o[1].reg, res1);
+    return nxt;
+}
+
+/* br imm (br) */
+static uint32_t op_251(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    return (uint32_t)op->o[0].val;
+}
+
+/* brd imm (brd) */
+static uint32_t op_252(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    delayed(m, (int64_t)op->o[0].val);
+    return nxt;
+}
+
+/* call imm (call) */
+static uint32_t op_253(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    R[20] = (R[20] + 1) & 0xFFFFFFFFu;
+    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+    WR(a, nxt);
+    return (uint32_t)op->o[0].val;
+}
+
+/* rptb imm (rptb) */
+static uint32_t op_254(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    rptb_start(m, nxt, (uint32_t)op->o[0].val);
+    return nxt;
+}
+
+/* b{c} reg (bcond) */
+static uint32_t op_255(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    return COND(op->cond) ? ((uint32_t)R[op->o[0].reg] & 0xFFFFFF) : nxt;
+}
+
+/* b{c} imm (bcond) */
+static uint32_t op_256(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    return COND(op->cond) ? (uint32_t)op->o[0].val : nxt;
+}
+
+/* db{c} reg reg (dbcond) */
+static uint32_t op_257(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint64_t x = R[op->o[0].reg];
+    R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
+    return (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? ((uint32_t)R[op->o[1].reg] & 0xFFFFFF) : nxt;
+}
+
+/* db{c} reg imm (dbcond) */
+static uint32_t op_258(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint64_t x = R[op->o[0].reg];
+    R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
+    return (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (uint32_t)op->o[1].val : nxt;
+}
+
+/* b{c}d reg (bcond) */
+static uint32_t op_259(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    delayed(m, COND(op->cond) ? (int64_t)(((uint32_t)R[op->o[0].reg] & 0xFFFFFF)) : -1);
+    return nxt;
+}
+
+/* b{c}d imm (bcond) */
+static uint32_t op_260(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    delayed(m, COND(op->cond) ? (int64_t)((uint32_t)op->o[0].val) : -1);
+    return nxt;
+}
+
+/* db{c}d reg reg (dbcond) */
+static uint32_t op_261(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint64_t x = R[op->o[0].reg];
+    R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
+    delayed(m, (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (int64_t)(((uint32_t)R[op->o[1].reg] & 0xFFFFFF)) : -1);
+    return nxt;
+}
+
+/* db{c}d reg imm (dbcond) */
+static uint32_t op_262(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint64_t x = R[op->o[0].reg];
+    R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
+    delayed(m, (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (int64_t)((uint32_t)op->o[1].val) : -1);
+    return nxt;
+}
+
+/* call{c} reg (callcond) */
+static uint32_t op_263(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    if (COND(op->cond)) {
+        R[20] = (R[20] + 1) & 0xFFFFFFFFu;
+        uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+        WR(a, nxt);
+        return ((uint32_t)R[op->o[0].reg] & 0xFFFFFF);
+    }
+    return nxt;
+}
+
+/* call{c} imm (callcond) */
+static uint32_t op_264(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    if (COND(op->cond)) {
         R[20] = (R[20] + 1) & 0xFFFFFFFFu;
         uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
         WR(a, nxt);
         return (uint32_t)op->o[0].val;
     }
-    case 254: {  /* rptb imm (rptb) */
-        rptb_start(m, nxt, (uint32_t)op->o[0].val);
-        return nxt;
+    return nxt;
+}
+
+/* trap{c} imm (trapcond) */
+static uint32_t op_265(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    if (!COND(op->cond)) return nxt;
+    return trap(m, (uint32_t)op->o[0].val, nxt);
+}
+
+/* reti{c}  (reticond) */
+static uint32_t op_266(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    if (!COND(op->cond)) return nxt;
+    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+    uint32_t m1 = RD(a);
+    R[20] = (R[20] - 1) & 0xFFFFFFFFu;
+    return reti(m, m1);
+}
+
+/* rets{c}  (retscond) */
+static uint32_t op_267(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    if (!COND(op->cond)) return nxt;
+    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
+    uint32_t m1 = RD(a);
+    R[20] = (R[20] - 1) & 0xFFFFFFFFu;
+    return m1 & 0xFFFFFF;
+}
+
+/* absf||stf ind reg reg ind (absf) */
+static uint32_t op_268(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_absf(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    uint32_t sv = ext_to_single(R[op->o[2].reg]);
+    uint32_t a7 = ea_ind(m, &op->o[3]);
+    WR(a7, sv);
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* absi||sti ind reg reg ind (absi) */
+static uint32_t op_269(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ABS64(((int64_t)(int32_t)y6));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 255: {  /* b{c} reg (bcond) */
-        return COND(op->cond) ? ((uint32_t)R[op->o[0].reg] & 0xFFFFFF) : nxt;
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    uint32_t sv = (uint32_t)R[op->o[2].reg];
+    uint32_t a9 = ea_ind(m, &op->o[3]);
+    WR(a9, sv);
+    R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* fix||sti ind reg reg ind (fix) */
+static uint32_t op_270(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr = fp_fix(f3);
+    uint32_t sv = (uint32_t)R[op->o[2].reg];
+    uint32_t a4 = ea_ind(m, &op->o[3]);
+    WR(a4, sv);
+    R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | ((uint32_t)fr.v);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    return nxt;
+}
+
+/* float||stf ind reg reg ind (float) */
+static uint32_t op_271(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    fres fr = fp_float(m2);
+    uint32_t sv = ext_to_single(R[op->o[2].reg]);
+    uint32_t a3 = ea_ind(m, &op->o[3]);
+    WR(a3, sv);
+    R[op->o[1].reg] = fr.v;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
+    return nxt;
+}
+
+/* ldf||stf ind reg reg ind (ldf) */
+static uint32_t op_272(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    uint32_t sv = ext_to_single(R[op->o[2].reg]);
+    uint32_t a7 = ea_ind(m, &op->o[3]);
+    WR(a7, sv);
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* ldi||sti ind reg reg ind (ldi) */
+static uint32_t op_273(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    uint32_t sv = (uint32_t)R[op->o[2].reg];
+    uint32_t a7 = ea_ind(m, &op->o[3]);
+    WR(a7, sv);
+    R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* negf||stf ind reg reg ind (negf) */
+static uint32_t op_274(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_negf(&m->fs, f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    uint32_t sv = ext_to_single(R[op->o[2].reg]);
+    uint32_t a7 = ea_ind(m, &op->o[3]);
+    WR(a7, sv);
+    R[op->o[1].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* negi||sti ind reg reg ind (negi) */
+static uint32_t op_275(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
     }
-    case 256: {  /* b{c} imm (bcond) */
-        return COND(op->cond) ? (uint32_t)op->o[0].val : nxt;
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    uint32_t sv = (uint32_t)R[op->o[2].reg];
+    uint32_t a10 = ea_ind(m, &op->o[3]);
+    WR(a10, sv);
+    R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* not||sti ind reg reg ind (not) */
+static uint32_t op_276(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = 0;
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = y6 ^ 0xFFFFFFFFu;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    uint32_t sv = (uint32_t)R[op->o[2].reg];
+    uint32_t a7 = ea_ind(m, &op->o[3]);
+    WR(a7, sv);
+    R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* addf3||stf ind reg reg reg ind (addf3) */
+static uint32_t op_277(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    uint32_t sv = ext_to_single(R[op->o[3].reg]);
+    uint32_t a7 = ea_ind(m, &op->o[4]);
+    WR(a7, sv);
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* addi3||sti ind reg reg reg ind (addi3) */
+static uint32_t op_278(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
     }
-    case 257: {  /* db{c} reg reg (dbcond) */
-        uint64_t x = R[op->o[0].reg];
-        R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
-        return (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? ((uint32_t)R[op->o[1].reg] & 0xFFFFFF) : nxt;
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a10 = ea_ind(m, &op->o[4]);
+    WR(a10, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* and3||sti ind reg reg reg ind (and3) */
+static uint32_t op_279(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 & y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a7 = ea_ind(m, &op->o[4]);
+    WR(a7, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||stf ind reg reg reg ind (mpyf3) */
+static uint32_t op_280(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    uint32_t sv = ext_to_single(R[op->o[3].reg]);
+    uint32_t a7 = ea_ind(m, &op->o[4]);
+    WR(a7, sv);
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||sti ind reg reg reg ind (mpyi3) */
+static uint32_t op_281(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 258: {  /* db{c} reg imm (dbcond) */
-        uint64_t x = R[op->o[0].reg];
-        R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
-        return (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (uint32_t)op->o[1].val : nxt;
+    nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a9 = ea_ind(m, &op->o[4]);
+    WR(a9, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* or3||sti ind reg reg reg ind (or3) */
+static uint32_t op_282(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 | y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a7 = ea_ind(m, &op->o[4]);
+    WR(a7, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* xor3||sti ind reg reg reg ind (xor3) */
+static uint32_t op_283(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
+    uint32_t y6 = m2;
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    res3 = x5 ^ y6;
+    nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a7 = ea_ind(m, &op->o[4]);
+    WR(a7, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* ash3||sti reg ind reg reg ind (ash3) */
+static uint32_t op_284(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a9 = ea_ind(m, &op->o[4]);
+    WR(a9, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* lsh3||sti reg ind reg reg ind (lsh3) */
+static uint32_t op_285(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    uint32_t c7, v8;
+    res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
+    nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a9 = ea_ind(m, &op->o[4]);
+    WR(a9, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* subf3||stf reg ind reg reg ind (subf3) */
+static uint32_t op_286(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    fres fr6 = fp_subf(&m->fs, f3, R[op->o[0].reg]);
+    uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
+    uint32_t sv = ext_to_single(R[op->o[3].reg]);
+    uint32_t a7 = ea_ind(m, &op->o[4]);
+    WR(a7, sv);
+    R[op->o[2].reg] = res4;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
+    return nxt;
+}
+
+/* subi3||sti reg ind reg reg ind (subi3) */
+static uint32_t op_287(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t m2 = RD(a1);
+    uint32_t x5 = m2;
+    uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
+    (void)x5; (void)y6;
+    uint32_t res3;
+    uint32_t nf4 = 0;
+    int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
+    res3 = (uint32_t)t7;
+    uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
+    if (v8 && (R[21] & 0x80)) {
+        res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c9 = 0;
     }
-    case 259: {  /* b{c}d reg (bcond) */
-        delayed(m, COND(op->cond) ? (int64_t)(((uint32_t)R[op->o[0].reg] & 0xFFFFFF)) : -1);
-        return nxt;
+    nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
+    uint32_t sv = (uint32_t)R[op->o[3].reg];
+    uint32_t a10 = ea_ind(m, &op->o[4]);
+    WR(a10, sv);
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
+    R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
+    return nxt;
+}
+
+/* stf||stf reg ind reg ind (stf||stf) */
+static uint32_t op_288(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t v2 = ext_to_single(R[op->o[0].reg]);
+    uint32_t v1 = ext_to_single(R[op->o[2].reg]);
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t a2 = ea_ind(m, &op->o[3]);
+    WR(a1, v2);
+    WR(a2, v1);
+    return nxt;
+}
+
+/* sti||sti reg ind reg ind (sti||sti) */
+static uint32_t op_289(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t v2 = (uint32_t)R[op->o[0].reg];
+    uint32_t v1 = (uint32_t)R[op->o[2].reg];
+    uint32_t a1 = ea_ind(m, &op->o[1]);
+    uint32_t a2 = ea_ind(m, &op->o[3]);
+    WR(a1, v2);
+    WR(a2, v1);
+    return nxt;
+}
+
+/* ldf||ldf ind reg ind reg (ldf||ldf) */
+static uint32_t op_290(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t a2 = ea_ind(m, &op->o[2]);
+    uint32_t m3 = RD(a1);
+    uint32_t m4 = RD(a2);
+    R[op->o[1].reg] = single_to_ext(m3);
+    R[op->o[3].reg] = single_to_ext(m4);
+    uint32_t nf = ldf_flags(R[op->o[3].reg]);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* ldi||ldi ind reg ind reg (ldi||ldi) */
+static uint32_t op_291(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t a2 = ea_ind(m, &op->o[2]);
+    uint32_t m3 = RD(a1);
+    uint32_t m4 = RD(a2);
+    R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | m3;
+    R[op->o[3].reg] = (R[op->o[3].reg] & 0xFF00000000ULL) | m4;
+    uint32_t nf = (m4 == 0) << 2 | (m4 >> 31) << 3;
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||addf3 ind ind reg reg reg reg (mpyf3||addf3) */
+static uint32_t op_292(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[1]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, f3, f6);
+    fres fs = fp_addf(&m->fs, R[op->o[4].reg], R[op->o[3].reg]);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||addf3 ind reg reg reg ind reg (mpyf3||addf3) */
+static uint32_t op_293(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[4]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
+    fres fs = fp_addf(&m->fs, f6, R[op->o[3].reg]);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||addf3 reg reg reg ind ind reg (mpyf3||addf3) */
+static uint32_t op_294(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[3]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[4]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
+    fres fs = fp_addf(&m->fs, f6, f3);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||addf3 ind reg reg ind reg reg (mpyf3||addf3) */
+static uint32_t op_295(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[3]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
+    fres fs = fp_addf(&m->fs, R[op->o[4].reg], f6);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||subf3 ind ind reg reg reg reg (mpyf3||subf3) */
+static uint32_t op_296(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[1]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, f3, f6);
+    fres fs = fp_subf(&m->fs, R[op->o[4].reg], R[op->o[3].reg]);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||subf3 ind reg reg reg ind reg (mpyf3||subf3) */
+static uint32_t op_297(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[4]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
+    fres fs = fp_subf(&m->fs, f6, R[op->o[3].reg]);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||subf3 reg reg reg ind ind reg (mpyf3||subf3) */
+static uint32_t op_298(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[3]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[4]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
+    fres fs = fp_subf(&m->fs, f6, f3);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyf3||subf3 ind reg reg ind reg reg (mpyf3||subf3) */
+static uint32_t op_299(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint64_t f3 = single_to_ext(m2);
+    uint32_t a4 = ea_ind(m, &op->o[3]);
+    uint32_t m5 = RD(a4);
+    uint64_t f6 = single_to_ext(m5);
+    fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
+    fres fs = fp_subf(&m->fs, R[op->o[4].reg], f6);
+    R[op->o[2].reg] = fm.v;
+    R[op->o[5].reg] = fs.v;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||addi3 ind ind reg reg reg reg (mpyi3||addi3) */
+static uint32_t op_300(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[1]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 260: {  /* b{c}d imm (bcond) */
-        delayed(m, COND(op->cond) ? (int64_t)((uint32_t)op->o[0].val) : -1);
-        return nxt;
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
+    uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 261: {  /* db{c}d reg reg (dbcond) */
-        uint64_t x = R[op->o[0].reg];
-        R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
-        delayed(m, (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (int64_t)(((uint32_t)R[op->o[1].reg] & 0xFFFFFF)) : -1);
-        return nxt;
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||addi3 ind reg reg reg ind reg (mpyi3||addi3) */
+static uint32_t op_301(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[4]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 262: {  /* db{c}d reg imm (dbcond) */
-        uint64_t x = R[op->o[0].reg];
-        R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
-        delayed(m, (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (int64_t)((uint32_t)op->o[1].val) : -1);
-        return nxt;
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = m4;
+    uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 263: {  /* call{c} reg (callcond) */
-        if (COND(op->cond)) {
-            R[20] = (R[20] + 1) & 0xFFFFFFFFu;
-            uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-            WR(a, nxt);
-            return ((uint32_t)R[op->o[0].reg] & 0xFFFFFF);
-        }
-        return nxt;
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||addi3 reg reg reg ind ind reg (mpyi3||addi3) */
+static uint32_t op_302(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[3]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[4]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 264: {  /* call{c} imm (callcond) */
-        if (COND(op->cond)) {
-            R[20] = (R[20] + 1) & 0xFFFFFFFFu;
-            uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-            WR(a, nxt);
-            return (uint32_t)op->o[0].val;
-        }
-        return nxt;
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = m4;
+    uint32_t y14 = m2;
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 265: {  /* trap{c} imm (trapcond) */
-        if (!COND(op->cond)) return nxt;
-        return trap(m, (uint32_t)op->o[0].val, nxt);
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||addi3 ind reg reg ind reg reg (mpyi3||addi3) */
+static uint32_t op_303(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[3]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 266: {  /* reti{c}  (reticond) */
-        if (!COND(op->cond)) return nxt;
-        uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        uint32_t m1 = RD(a);
-        R[20] = (R[20] - 1) & 0xFFFFFFFFu;
-        return reti(m, m1);
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
+    uint32_t y14 = m4;
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 267: {  /* rets{c}  (retscond) */
-        if (!COND(op->cond)) return nxt;
-        uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        uint32_t m1 = RD(a);
-        R[20] = (R[20] - 1) & 0xFFFFFFFFu;
-        return m1 & 0xFFFFFF;
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||subi3 ind ind reg reg reg reg (mpyi3||subi3) */
+static uint32_t op_304(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[1]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = m4;
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 268: {  /* absf||stf ind reg reg ind (absf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_absf(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        uint32_t sv = ext_to_single(R[op->o[2].reg]);
-        uint32_t a7 = ea_ind(m, &op->o[3]);
-        WR(a7, sv);
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
+    uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 269: {  /* absi||sti ind reg reg ind (absi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ABS64(((int64_t)(int32_t)y6));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        uint32_t sv = (uint32_t)R[op->o[2].reg];
-        uint32_t a9 = ea_ind(m, &op->o[3]);
-        WR(a9, sv);
-        R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||subi3 ind reg reg reg ind reg (mpyi3||subi3) */
+static uint32_t op_305(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[4]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 270: {  /* fix||sti ind reg reg ind (fix) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr = fp_fix(f3);
-        uint32_t sv = (uint32_t)R[op->o[2].reg];
-        uint32_t a4 = ea_ind(m, &op->o[3]);
-        WR(a4, sv);
-        R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | ((uint32_t)fr.v);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        return nxt;
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = m4;
+    uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 271: {  /* float||stf ind reg reg ind (float) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        fres fr = fp_float(m2);
-        uint32_t sv = ext_to_single(R[op->o[2].reg]);
-        uint32_t a3 = ea_ind(m, &op->o[3]);
-        WR(a3, sv);
-        R[op->o[1].reg] = fr.v;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
-        return nxt;
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||subi3 reg reg reg ind ind reg (mpyi3||subi3) */
+static uint32_t op_306(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[3]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[4]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = ((uint32_t)R[op->o[0].reg]);
+    uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 272: {  /* ldf||stf ind reg reg ind (ldf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        uint32_t sv = ext_to_single(R[op->o[2].reg]);
-        uint32_t a7 = ea_ind(m, &op->o[3]);
-        WR(a7, sv);
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = m4;
+    uint32_t y14 = m2;
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 273: {  /* ldi||sti ind reg reg ind (ldi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        uint32_t sv = (uint32_t)R[op->o[2].reg];
-        uint32_t a7 = ea_ind(m, &op->o[3]);
-        WR(a7, sv);
-        R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+/* mpyi3||subi3 ind reg reg ind reg reg (mpyi3||subi3) */
+static uint32_t op_307(Machine *m, const Op *op, uint32_t pc) {
+    uint64_t *R = m->r;
+    uint32_t nxt = (pc + 1) & 0xFFFFFF;
+    (void)R; (void)nxt; (void)pc;
+    uint32_t a1 = ea_ind(m, &op->o[0]);
+    uint32_t m2 = RD(a1);
+    uint32_t a3 = ea_ind(m, &op->o[3]);
+    uint32_t m4 = RD(a3);
+    uint32_t x7 = m2;
+    uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
+    (void)x7; (void)y8;
+    uint32_t res5;
+    uint32_t nf6 = 0;
+    int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
+    res5 = (uint32_t)t9;
+    uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
+    if (v10 && (R[21] & 0x80)) {
+        res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
     }
-    case 274: {  /* negf||stf ind reg reg ind (negf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_negf(&m->fs, f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        uint32_t sv = ext_to_single(R[op->o[2].reg]);
-        uint32_t a7 = ea_ind(m, &op->o[3]);
-        WR(a7, sv);
-        R[op->o[1].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
+    nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
+    uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
+    uint32_t y14 = m4;
+    (void)x13; (void)y14;
+    uint32_t res11;
+    uint32_t nf12 = 0;
+    int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
+    res11 = (uint32_t)t15;
+    uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
+    uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
+    if (v16 && (R[21] & 0x80)) {
+        res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
+        if (m->cfg.int_ovm_carry_clear) c17 = 0;
     }
-    case 275: {  /* negi||sti ind reg reg ind (negi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        uint32_t sv = (uint32_t)R[op->o[2].reg];
-        uint32_t a10 = ea_ind(m, &op->o[3]);
-        WR(a10, sv);
-        R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 276: {  /* not||sti ind reg reg ind (not) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = 0;
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = y6 ^ 0xFFFFFFFFu;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        uint32_t sv = (uint32_t)R[op->o[2].reg];
-        uint32_t a7 = ea_ind(m, &op->o[3]);
-        WR(a7, sv);
-        R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 277: {  /* addf3||stf ind reg reg reg ind (addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        uint32_t sv = ext_to_single(R[op->o[3].reg]);
-        uint32_t a7 = ea_ind(m, &op->o[4]);
-        WR(a7, sv);
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 278: {  /* addi3||sti ind reg reg reg ind (addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) + ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)((((int64_t)x5) + ((int64_t)y6)) >> 32);
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a10 = ea_ind(m, &op->o[4]);
-        WR(a10, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 279: {  /* and3||sti ind reg reg reg ind (and3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 & y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a7 = ea_ind(m, &op->o[4]);
-        WR(a7, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 280: {  /* mpyf3||stf ind reg reg reg ind (mpyf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        uint32_t sv = ext_to_single(R[op->o[3].reg]);
-        uint32_t a7 = ea_ind(m, &op->o[4]);
-        WR(a7, sv);
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 281: {  /* mpyi3||sti ind reg reg reg ind (mpyi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)((int32_t)(x5 << 8) >> 8)) * ((int64_t)((int32_t)(y6 << 8) >> 8));
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a9 = ea_ind(m, &op->o[4]);
-        WR(a9, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 282: {  /* or3||sti ind reg reg reg ind (or3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 | y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a7 = ea_ind(m, &op->o[4]);
-        WR(a7, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 283: {  /* xor3||sti ind reg reg reg ind (xor3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
-        uint32_t y6 = m2;
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        res3 = x5 ^ y6;
-        nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a7 = ea_ind(m, &op->o[4]);
-        WR(a7, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 284: {  /* ash3||sti reg ind reg reg ind (ash3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_ash(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a9 = ea_ind(m, &op->o[4]);
-        WR(a9, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 285: {  /* lsh3||sti reg ind reg reg ind (lsh3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        uint32_t c7, v8;
-        res3 = int_lsh(x5, (int)((y6 & 0x7F) ^ 0x40) - 0x40, &c7, &v8);
-        nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a9 = ea_ind(m, &op->o[4]);
-        WR(a9, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 286: {  /* subf3||stf reg ind reg reg ind (subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        fres fr6 = fp_subf(&m->fs, f3, R[op->o[0].reg]);
-        uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
-        uint32_t sv = ext_to_single(R[op->o[3].reg]);
-        uint32_t a7 = ea_ind(m, &op->o[4]);
-        WR(a7, sv);
-        R[op->o[2].reg] = res4;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-        return nxt;
-    }
-    case 287: {  /* subi3||sti reg ind reg reg ind (subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t m2 = RD(a1);
-        uint32_t x5 = m2;
-        uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
-        (void)x5; (void)y6;
-        uint32_t res3;
-        uint32_t nf4 = 0;
-        int64_t t7 = ((int64_t)(int32_t)x5) - ((int64_t)(int32_t)y6);
-        res3 = (uint32_t)t7;
-        uint32_t v8 = (t7 >= -0x80000000LL && t7 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c9 = (uint32_t)(((int64_t)x5) < ((int64_t)y6));
-        if (v8 && (R[21] & 0x80)) {
-            res3 = t7 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c9 = 0;
-        }
-        nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
-        uint32_t sv = (uint32_t)R[op->o[3].reg];
-        uint32_t a10 = ea_ind(m, &op->o[4]);
-        WR(a10, sv);
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
-        R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
-        return nxt;
-    }
-    case 288: {  /* stf||stf reg ind reg ind (stf||stf) */
-        uint32_t v2 = ext_to_single(R[op->o[0].reg]);
-        uint32_t v1 = ext_to_single(R[op->o[2].reg]);
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t a2 = ea_ind(m, &op->o[3]);
-        WR(a1, v2);
-        WR(a2, v1);
-        return nxt;
-    }
-    case 289: {  /* sti||sti reg ind reg ind (sti||sti) */
-        uint32_t v2 = (uint32_t)R[op->o[0].reg];
-        uint32_t v1 = (uint32_t)R[op->o[2].reg];
-        uint32_t a1 = ea_ind(m, &op->o[1]);
-        uint32_t a2 = ea_ind(m, &op->o[3]);
-        WR(a1, v2);
-        WR(a2, v1);
-        return nxt;
-    }
-    case 290: {  /* ldf||ldf ind reg ind reg (ldf||ldf) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t a2 = ea_ind(m, &op->o[2]);
-        uint32_t m3 = RD(a1);
-        uint32_t m4 = RD(a2);
-        R[op->o[1].reg] = single_to_ext(m3);
-        R[op->o[3].reg] = single_to_ext(m4);
-        uint32_t nf = ldf_flags(R[op->o[3].reg]);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 291: {  /* ldi||ldi ind reg ind reg (ldi||ldi) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t a2 = ea_ind(m, &op->o[2]);
-        uint32_t m3 = RD(a1);
-        uint32_t m4 = RD(a2);
-        R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | m3;
-        R[op->o[3].reg] = (R[op->o[3].reg] & 0xFF00000000ULL) | m4;
-        uint32_t nf = (m4 == 0) << 2 | (m4 >> 31) << 3;
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 292: {  /* mpyf3||addf3 ind ind reg reg reg reg (mpyf3||addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[1]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, f3, f6);
-        fres fs = fp_addf(&m->fs, R[op->o[4].reg], R[op->o[3].reg]);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 293: {  /* mpyf3||addf3 ind reg reg reg ind reg (mpyf3||addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[4]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
-        fres fs = fp_addf(&m->fs, f6, R[op->o[3].reg]);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 294: {  /* mpyf3||addf3 reg reg reg ind ind reg (mpyf3||addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[3]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[4]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
-        fres fs = fp_addf(&m->fs, f6, f3);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 295: {  /* mpyf3||addf3 ind reg reg ind reg reg (mpyf3||addf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[3]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
-        fres fs = fp_addf(&m->fs, R[op->o[4].reg], f6);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 296: {  /* mpyf3||subf3 ind ind reg reg reg reg (mpyf3||subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[1]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, f3, f6);
-        fres fs = fp_subf(&m->fs, R[op->o[4].reg], R[op->o[3].reg]);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 297: {  /* mpyf3||subf3 ind reg reg reg ind reg (mpyf3||subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[4]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
-        fres fs = fp_subf(&m->fs, f6, R[op->o[3].reg]);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 298: {  /* mpyf3||subf3 reg reg reg ind ind reg (mpyf3||subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[3]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[4]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
-        fres fs = fp_subf(&m->fs, f6, f3);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 299: {  /* mpyf3||subf3 ind reg reg ind reg reg (mpyf3||subf3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint64_t f3 = single_to_ext(m2);
-        uint32_t a4 = ea_ind(m, &op->o[3]);
-        uint32_t m5 = RD(a4);
-        uint64_t f6 = single_to_ext(m5);
-        fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
-        fres fs = fp_subf(&m->fs, R[op->o[4].reg], f6);
-        R[op->o[2].reg] = fm.v;
-        R[op->o[5].reg] = fs.v;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (fs.f & 0xC) : 0) | ((fm.f | fs.f) & 0x12);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 300: {  /* mpyi3||addi3 ind ind reg reg reg reg (mpyi3||addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[1]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
-        uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 301: {  /* mpyi3||addi3 ind reg reg reg ind reg (mpyi3||addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[4]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = m4;
-        uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 302: {  /* mpyi3||addi3 reg reg reg ind ind reg (mpyi3||addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[3]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[4]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = m4;
-        uint32_t y14 = m2;
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 303: {  /* mpyi3||addi3 ind reg reg ind reg reg (mpyi3||addi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[3]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
-        uint32_t y14 = m4;
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) + ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)((((int64_t)x13) + ((int64_t)y14)) >> 32);
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 304: {  /* mpyi3||subi3 ind ind reg reg reg reg (mpyi3||subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[1]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = m4;
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
-        uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 305: {  /* mpyi3||subi3 ind reg reg reg ind reg (mpyi3||subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[4]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = m4;
-        uint32_t y14 = ((uint32_t)R[op->o[3].reg]);
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 306: {  /* mpyi3||subi3 reg reg reg ind ind reg (mpyi3||subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[3]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[4]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = ((uint32_t)R[op->o[0].reg]);
-        uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = m4;
-        uint32_t y14 = m2;
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    case 307: {  /* mpyi3||subi3 ind reg reg ind reg reg (mpyi3||subi3) */
-        uint32_t a1 = ea_ind(m, &op->o[0]);
-        uint32_t m2 = RD(a1);
-        uint32_t a3 = ea_ind(m, &op->o[3]);
-        uint32_t m4 = RD(a3);
-        uint32_t x7 = m2;
-        uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
-        (void)x7; (void)y8;
-        uint32_t res5;
-        uint32_t nf6 = 0;
-        int64_t t9 = ((int64_t)((int32_t)(x7 << 8) >> 8)) * ((int64_t)((int32_t)(y8 << 8) >> 8));
-        res5 = (uint32_t)t9;
-        uint32_t v10 = (t9 >= -0x80000000LL && t9 <= 0x7FFFFFFFLL) ? 0 : 1;
-        if (v10 && (R[21] & 0x80)) {
-            res5 = t9 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-        }
-        nf6 = v10 << 1 | (m->cfg.int_overflow_z_exact ? (t9 == 0) : (res5 == 0)) << 2 | (t9 < 0) << 3;
-        uint32_t x13 = ((uint32_t)R[op->o[4].reg]);
-        uint32_t y14 = m4;
-        (void)x13; (void)y14;
-        uint32_t res11;
-        uint32_t nf12 = 0;
-        int64_t t15 = ((int64_t)(int32_t)x13) - ((int64_t)(int32_t)y14);
-        res11 = (uint32_t)t15;
-        uint32_t v16 = (t15 >= -0x80000000LL && t15 <= 0x7FFFFFFFLL) ? 0 : 1;
-        uint32_t c17 = (uint32_t)(((int64_t)x13) < ((int64_t)y14));
-        if (v16 && (R[21] & 0x80)) {
-            res11 = t15 > 0 ? 0x7FFFFFFFu : 0x80000000u;
-            if (m->cfg.int_ovm_carry_clear) c17 = 0;
-        }
-        nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
-        R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
-        R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
-        uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
-        R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
-        return nxt;
-    }
-    default:
-        return illegal_op(m, op, pc);
-    }
+    nf12 = c17 | v16 << 1 | (m->cfg.int_overflow_z_exact ? (t15 == 0) : (res11 == 0)) << 2 | (t15 < 0) << 3;
+    R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res5;
+    R[op->o[5].reg] = (R[op->o[5].reg] & 0xFF00000000ULL) | res11;
+    uint32_t nf = (m->cfg.par_mpy_nz_add ? (nf12 & 0xC) : 0) | ((nf6 | nf12) & 0x2);
+    R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
+    return nxt;
+}
+
+static const OpFn OP_FN[C31_NUM_HANDLERS + 1] = {
+    op_illegal,
+    op_1,
+    op_2,
+    op_3,
+    op_4,
+    op_5,
+    op_6,
+    op_7,
+    op_8,
+    op_9,
+    op_10,
+    op_11,
+    op_12,
+    op_13,
+    op_14,
+    op_15,
+    op_16,
+    op_17,
+    op_18,
+    op_19,
+    op_20,
+    op_21,
+    op_22,
+    op_23,
+    op_24,
+    op_25,
+    op_26,
+    op_27,
+    op_28,
+    op_29,
+    op_30,
+    op_31,
+    op_32,
+    op_33,
+    op_34,
+    op_35,
+    op_36,
+    op_37,
+    op_38,
+    op_39,
+    op_40,
+    op_41,
+    op_42,
+    op_43,
+    op_44,
+    op_45,
+    op_46,
+    op_47,
+    op_48,
+    op_49,
+    op_50,
+    op_51,
+    op_52,
+    op_53,
+    op_54,
+    op_55,
+    op_56,
+    op_57,
+    op_58,
+    op_59,
+    op_60,
+    op_61,
+    op_62,
+    op_63,
+    op_64,
+    op_65,
+    op_66,
+    op_67,
+    op_68,
+    op_69,
+    op_70,
+    op_71,
+    op_72,
+    op_73,
+    op_74,
+    op_75,
+    op_76,
+    op_77,
+    op_78,
+    op_79,
+    op_80,
+    op_81,
+    op_82,
+    op_83,
+    op_84,
+    op_85,
+    op_86,
+    op_87,
+    op_88,
+    op_89,
+    op_90,
+    op_91,
+    op_92,
+    op_93,
+    op_94,
+    op_95,
+    op_96,
+    op_97,
+    op_98,
+    op_99,
+    op_100,
+    op_101,
+    op_102,
+    op_103,
+    op_104,
+    op_105,
+    op_106,
+    op_107,
+    op_108,
+    op_109,
+    op_110,
+    op_111,
+    op_112,
+    op_113,
+    op_114,
+    op_115,
+    op_116,
+    op_117,
+    op_118,
+    op_119,
+    op_120,
+    op_121,
+    op_122,
+    op_123,
+    op_124,
+    op_125,
+    op_126,
+    op_127,
+    op_128,
+    op_129,
+    op_130,
+    op_131,
+    op_132,
+    op_133,
+    op_134,
+    op_135,
+    op_136,
+    op_137,
+    op_138,
+    op_139,
+    op_140,
+    op_141,
+    op_142,
+    op_143,
+    op_144,
+    op_145,
+    op_146,
+    op_147,
+    op_148,
+    op_149,
+    op_150,
+    op_151,
+    op_152,
+    op_153,
+    op_154,
+    op_155,
+    op_156,
+    op_157,
+    op_158,
+    op_159,
+    op_160,
+    op_161,
+    op_162,
+    op_163,
+    op_164,
+    op_165,
+    op_166,
+    op_167,
+    op_168,
+    op_169,
+    op_170,
+    op_171,
+    op_172,
+    op_173,
+    op_174,
+    op_175,
+    op_176,
+    op_177,
+    op_178,
+    op_179,
+    op_180,
+    op_181,
+    op_182,
+    op_183,
+    op_184,
+    op_185,
+    op_186,
+    op_187,
+    op_188,
+    op_189,
+    op_190,
+    op_191,
+    op_192,
+    op_193,
+    op_194,
+    op_195,
+    op_196,
+    op_197,
+    op_198,
+    op_199,
+    op_200,
+    op_201,
+    op_202,
+    op_203,
+    op_204,
+    op_205,
+    op_206,
+    op_207,
+    op_208,
+    op_209,
+    op_210,
+    op_211,
+    op_212,
+    op_213,
+    op_214,
+    op_215,
+    op_216,
+    op_217,
+    op_218,
+    op_219,
+    op_220,
+    op_221,
+    op_222,
+    op_223,
+    op_224,
+    op_225,
+    op_226,
+    op_227,
+    op_228,
+    op_229,
+    op_230,
+    op_231,
+    op_232,
+    op_233,
+    op_234,
+    op_235,
+    op_236,
+    op_237,
+    op_238,
+    op_239,
+    op_240,
+    op_241,
+    op_242,
+    op_243,
+    op_244,
+    op_245,
+    op_246,
+    op_247,
+    op_248,
+    op_249,
+    op_250,
+    op_251,
+    op_252,
+    op_253,
+    op_254,
+    op_255,
+    op_256,
+    op_257,
+    op_258,
+    op_259,
+    op_260,
+    op_261,
+    op_262,
+    op_263,
+    op_264,
+    op_265,
+    op_266,
+    op_267,
+    op_268,
+    op_269,
+    op_270,
+    op_271,
+    op_272,
+    op_273,
+    op_274,
+    op_275,
+    op_276,
+    op_277,
+    op_278,
+    op_279,
+    op_280,
+    op_281,
+    op_282,
+    op_283,
+    op_284,
+    op_285,
+    op_286,
+    op_287,
+    op_288,
+    op_289,
+    op_290,
+    op_291,
+    op_292,
+    op_293,
+    op_294,
+    op_295,
+    op_296,
+    op_297,
+    op_298,
+    op_299,
+    op_300,
+    op_301,
+    op_302,
+    op_303,
+    op_304,
+    op_305,
+    op_306,
+    op_307,
+    op_illegal,
+};
+
+static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {
+    unsigned h = op->h;
+    return (h <= C31_NUM_HANDLERS ? OP_FN[h] : op_illegal)(m, op, pc);
 }

@@ -419,6 +419,11 @@ class CCPU:
         self._pre = Predecoder(_timing.TimingSettings().dbcond_ar_in_decode)
         self.m = ext.Machine(float(sched.clock_hz), _config(mode, bus.unmapped), self._pre,
                              bool(onchip))
+        # new addresses are decoded in C (emulator/_ccore/decode.c, the same answers as
+        # self._pre's: tests/emulator/test_ccore_cdecode.py); self._pre stays the machine's
+        # callback for when that is turned off (set_flag "c_predecode" 0)
+        self.m.set_flag("c_predecode_dbcond", int(self._pre.dbcond_ar_in_decode))
+        self.m.set_flag("c_predecode", 1)
         # the machine's own event queue serves Python callbacks too (a Python Scheduler handed
         # in must have nothing scheduled yet)
         if getattr(sched, "_heap", None):
@@ -561,6 +566,7 @@ class CCPU:
             return
         settings = model.settings if hasattr(model, "settings") else model
         self._pre.dbcond_ar_in_decode = settings.dbcond_ar_in_decode
+        self.m.set_flag("c_predecode_dbcond", int(settings.dbcond_ar_in_decode))
         self._timing = CTiming(self, settings)
         self.m.set_timing(_timing_dict(settings))
 

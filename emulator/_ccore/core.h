@@ -109,9 +109,6 @@ typedef struct {
     int place_one;            /* timing_place_one on (1, the default) or off (set_flag
                                  "place_one": the tests' comparison with the general loops) */
     int64_t place_one_taken;  /* instructions it placed */
-    int steady_block;         /* the lean loop's steady run (cpu.c steady_run) on (1, the default)
-                                 or off (set_flag "steady_block": the tests' comparison) */
-    int64_t steady_block_taken; /* instructions it placed */
 } Timing;
 
 /* ---- scheduler -------------------------------------------------------------------------- */
@@ -250,6 +247,16 @@ struct Machine {
     void *board;
     jmp_buf *fault;
     int warned_pages_init; uint8_t *warned_pages;
+    /* switches of the fast paths and their counts (not machine state: outside the snapshot's
+     * spans, snapshot.c) */
+    int steady_block;                   /* cpu.c steady_run on (1, the default) or off
+                                           (set_flag "steady_block": the tests' comparison) */
+    int64_t steady_block_taken;         /* instructions it timed inline */
+    int c_predecode;                    /* decode.c c_predecode for new addresses (1) or the
+                                           Python predecoder (0, the default until emulator.ccore
+                                           turns it on: set_flag "c_predecode") */
+    int c_predecode_dbcond;             /* its timing setting dbcond_ar_in_decode */
+    int64_t c_predecoded;               /* answers it gave */
 };
 
 #endif

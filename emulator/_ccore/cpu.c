@@ -722,7 +722,7 @@ static inline int step_one(Machine *m) {
  * instruction inline, timing_steady's arithmetic without the checks t->steady makes redundant;
  * otherwise timing_steady, then timing_cost, as the lean loop.  A page or op that is not ready
  * ends the run before executing (the lean loop then does the instruction): it returns 1 then, 0
- * when it stopped after an instruction.  Timing.steady_block 0 turns it off
+ * when it stopped after an instruction.  Machine.steady_block 0 turns it off
  * (tests/emulator/test_ccore_steady_block.py compares). */
 typedef struct { uint32_t pg; Op *d; int wi; uint64_t *prof; } PageCache;
 
@@ -760,12 +760,15 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         int w = t->wtab[pcache->wi];
         int64_t c = -1;
         int tried = 0;
-        if (nd <= 1 && !t->cache.enabled && !t->steady) {
-            /* as the lean loop: the steady shape tried, then the full model */
-            tried = 1;
-            timing_window(t);
-            c = timing_steady(t, base, flush, op->uses, op->writes, w, nd ? &m->acc[1] : NULL, 1, 0);
-        } else if (nd <= 1 && w <= 7 && t->steady && !t->cache.enabled) {
+        if (__builtin_expect(!t->steady, 0)) {
+            if (nd <= 1 && !t->cache.enabled) {
+                /* as the lean loop: the steady shape tried, then the full model */
+                tried = 1;
+                timing_window(t);
+                c = timing_steady(t, base, flush, op->uses, op->writes, w, nd ? &m->acc[1] : NULL,
+                                  1, 0);
+            }
+        } else if (nd <= 1 && w <= 7 && !t->cache.enabled) {
             /* timing_steady with t->steady set, fs = ee - 2 = cyc - 2 */
             if (__builtin_expect(cyc >= t->lo + TL_SIZE / 2 + TL_CHUNK, 0)) timing_window_move(t);
             int64_t fs = cyc - 2;
@@ -797,7 +800,7 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
                     t->d_prev = es - 2; t->r_prev = es - 1; t->e_prev = es; t->ee = ee;
                     BaseSplit bs = timing_retire(t, ee, flush, op->writes, base);
                     t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_WAIT] += w;
-                    t->steady_block_taken++;
+                    m->steady_block_taken++;
                     c = w + base;
                 }
             }
@@ -854,7 +857,7 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     PageCache pcache = {0xFFFFFFFFu, NULL, 0, NULL};
     const int profiling = m->profiling;
     while (cyc < m->limit) {
-        if (timed && t->steady_block && !m->rpts && !t->cache.enabled) {
+        if (timed && m->steady_block && !m->rpts && !t->cache.enabled) {
             int pre = profiling ? steady_run(m, &cyc, &ins, &re_, &pcache, 1)
                                 : steady_run(m, &cyc, &ins, &re_, &pcache, 0);
             if (!pre || cyc >= m->limit) continue;

@@ -12,6 +12,7 @@
 #include "sched.c"
 #include "onchip.c"
 #include "cpu.c"
+#include "decode.c"
 #include "devices.c"
 #include "snapshot.c"
 
@@ -26,6 +27,11 @@ typedef struct {
 /* the predecoder returns (h, cycles, cond, flags, uses, writes, tbase, ((reg, mode, ar, disp,
  * val, fval), ...)) for the word at pc (emulator/ccore.py predecode) */
 static int predecode(Machine *m, uint32_t pc, uint32_t word, Op *out) {
+    if (m->c_predecode) {
+        c_predecode(pc, word, m->c_predecode_dbcond, out);
+        m->c_predecoded++;
+        return 0;
+    }
     PyObject *cb = (PyObject *)m->py_predecode;
     if (!cb) return -1;
     PyObject *res = PyObject_CallFunction(cb, "kk", (unsigned long)pc, (unsigned long)word);
@@ -152,6 +158,7 @@ static int PyMachine_init(PyMachine *self, PyObject *args, PyObject *kw) {
     Machine *m = calloc(1, sizeof(Machine));
     if (!m) { PyErr_NoMemory(); return -1; }
     self->m = m;
+    m->steady_block = 1;
     Config *c = &m->cfg;
 #define CI(k) if (get_int(cfg, #k, &c->k) < 0) return -1;
     CI(ovm_all_destinations) CI(int_overflow_z_exact) CI(int_ovm_carry_clear) CI(par_mpy_nz_add)
@@ -374,14 +381,15 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
     (void)noargs;
     SELF_M;
     Timing *t = &m->t;
-    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
+    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
                          "e_prev", t->e_prev, "ee", t->ee, "fetch_after", t->fetch_after,
                          "instructions", t->instructions, "min_lookback", t->min_lookback,
                          "restarts", t->restarts,
                          "hits", t->cache.hits, "misses", t->cache.misses,
                          "last_ext_read_end", t->last_ext_read_end, "sww", t->sww, "wtcnt", t->wtcnt,
                          "place_one_taken", t->place_one_taken,
-                         "steady_block_taken", t->steady_block_taken);
+                         "steady_block_taken", m->steady_block_taken,
+                         "c_predecoded", m->c_predecoded);
 }
 
 static PyObject *PyMachine_reports(PyMachine *self, PyObject *noargs) {
@@ -482,6 +490,26 @@ static PyObject *PyMachine_state(PyMachine *self, PyObject *noargs) {
                          "decoded_pages", m->decoded_pages, "pc_cur", (unsigned long)m->pc);
 }
 
+/* decode.c's answer for (pc, word) with the setting dbcond_ar_in_decode, in the shape of
+ * emulator.ccore.Predecoder's (the tests compare the two) */
+static PyObject *PyMachine_predecode_c(PyMachine *self, PyObject *args) {
+    (void)self;
+    unsigned long pc, word; int dbcond;
+    if (!PyArg_ParseTuple(args, "kkp", &pc, &word, &dbcond)) return NULL;
+    Op o;
+    int n = c_predecode((uint32_t)pc, (uint32_t)word, dbcond, &o);
+    PyObject *ops = PyTuple_New(n);
+    for (int i = 0; i < n; i++) {
+        const Opnd *p = &o.o[i];
+        PyTuple_SET_ITEM(ops, i, Py_BuildValue("(IIIIkK)", (unsigned)p->reg, (unsigned)p->mode,
+                                               (unsigned)p->ar, (unsigned)p->disp,
+                                               (unsigned long)p->val, (unsigned long long)p->fval));
+    }
+    return Py_BuildValue("(IIIIIIIN)", (unsigned)o.h, (unsigned)o.cycles, (unsigned)o.cond,
+                         (unsigned)o.flags, (unsigned)o.uses, (unsigned)o.writes,
+                         (unsigned)o.tbase, ops);
+}
+
 static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     SELF_M;
     const char *name; long long v;
@@ -493,7 +521,9 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "xf_in1")) { m->xf_in[1] = v != 0; refresh_iof(m); }
     else if (!strcmp(name, "idle")) m->idle = (int)v;
     else if (!strcmp(name, "place_one")) m->t.place_one = v != 0;
-    else if (!strcmp(name, "steady_block")) m->t.steady_block = v != 0;
+    else if (!strcmp(name, "steady_block")) m->steady_block = v != 0;
+    else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;
+    else if (!strcmp(name, "c_predecode_dbcond")) m->c_predecode_dbcond = v != 0;
     else { PyErr_Format(PyExc_KeyError, "no flag %s", name); return NULL; }
     attention(m);
     Py_RETURN_NONE;
@@ -1021,6 +1051,7 @@ static PyMethodDef PyMachine_methods[] = {
     {"save_state", (PyCFunction)PyMachine_save_state, METH_VARARGS, NULL},
     {"load_state", (PyCFunction)PyMachine_load_state, METH_VARARGS, NULL},
     {"set_flag", (PyCFunction)PyMachine_set_flag, METH_VARARGS, NULL},
+    {"predecode_c", (PyCFunction)PyMachine_predecode_c, METH_VARARGS, NULL},
     {"onchip_state", (PyCFunction)PyMachine_onchip_state, METH_NOARGS, NULL},
     {"next_event", (PyCFunction)PyMachine_next_event, METH_NOARGS, NULL},
     {"set_event_callback", (PyCFunction)PyMachine_set_event_callback, METH_VARARGS, NULL},

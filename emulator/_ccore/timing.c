@@ -82,7 +82,6 @@ static void timing_init(Timing *t, const TimingSettings *s) {
     for (int i = 0; i < 32; i++) t->wtab[i] = i;
     t->min_lookback = 0;
     t->place_one = 1;
-    t->steady_block = 1;
     timing_reset(t);
 }
 

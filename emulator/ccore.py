@@ -6,8 +6,10 @@ the Python CPU's interface.
 
 What runs in C: registers, the instruction handlers (generated from the instruction table by
 emulator/cgen.py), the 40-bit float unit, memory, the timing model, the timers, DMA and bus
-control, the event queue.  What stays in Python: decoding (a predecoder callback turns each new
-instruction word into the handler id and operands, once per address), configuration (every
+control, the event queue, and decoding (emulator/_ccore/decode.c turns each new instruction word
+into the handler id and operands, once per address, from tables generated out of the instruction
+table; the Python Predecoder below is the reference it is tested against and the callback used
+when it is turned off).  What stays in Python: configuration (every
 setting is read from the Python modules that define it, so one source of truth), the messages of
 violations and warnings (C reports codes and numbers), and observers (a run with observers steps
 the compiled machine one instruction at a time and replays its access log).

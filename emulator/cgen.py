@@ -1,9 +1,10 @@
 """The compiled core's instruction handlers, generated from the instruction table.
 
-    python -m emulator.cgen            # rewrites emulator/_ccore/gen_ops.h and gen_consts.h
+    python -m emulator.cgen            # rewrites emulator/_ccore/gen_ops.h, gen_consts.h, gen_decode.h
     python -m emulator.cgen --check    # exit 1 if a checked-in file is stale
 
-Every form of `emulator.isa.FORMS` becomes one C `case` per combination of the addressing modes
+Every form of `emulator.isa.FORMS` becomes one C handler function (called through a table by
+handler id) per combination of the addressing modes
 its operand fields allow (a G field: register, direct, indirect or immediate; a 3-operand T field:
 register or indirect), so a handler never tests a mode at run time.  A handler reads its operands
 from the predecoded `Op` (register numbers, indirect modes, immediates already converted), runs
@@ -26,6 +27,10 @@ The generated files are checked in (reviewable, and a machine without this scrip
 builds); tests/emulator/test_ccore_gen.py fails when one is stale.  `handler_table()` is the one
 numbering of the handlers, read by this generator and by the predecoder (emulator/ccore.py), and
 `table_hash()` is compiled into the module so a stale build is refused at import.
+
+gen_decode.h holds the decoder's tables for emulator/_ccore/decode.c (generate_decoder): per form
+its fixed bits, fields, first handler and the facts of the predecoder's answer; the Python
+decoder (emulator/decode.py) and predecoder stay the reference (tests/emulator/test_ccore_cdecode.py).
 """
 from __future__ import annotations
 

@@ -857,7 +857,10 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     PageCache pcache = {0xFFFFFFFFu, NULL, 0, NULL};
     const int profiling = m->profiling;
     while (cyc < m->limit) {
-        if (timed && m->steady_block && !m->rpts && !t->cache.enabled) {
+        /* an instruction fetched from external memory (its page's timing known, ptinfo >= 0
+         * with the external bit): the run */
+        int ptx = timed ? m->ptinfo[m->pc >> PAGE_BITS] : -1;
+        if (timed && ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !t->cache.enabled) {
             int pre = profiling ? steady_run(m, &cyc, &ins, &re_, &pcache, 1)
                                 : steady_run(m, &cyc, &ins, &re_, &pcache, 0);
             if (!pre || cyc >= m->limit) continue;

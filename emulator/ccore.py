@@ -6,8 +6,10 @@ the Python CPU's interface.
 
 What runs in C: registers, the instruction handlers (generated from the instruction table by
 emulator/cgen.py), the 40-bit float unit, memory, the timing model, the timers, DMA and bus
-control, the event queue.  What stays in Python: decoding (a predecoder callback turns each new
-instruction word into the handler id and operands, once per address), configuration (every
+control, the event queue, and decoding (emulator/_ccore/decode.c turns each new instruction word
+into the handler id and operands, once per address, from tables generated out of the instruction
+table; the Python Predecoder below is the reference it is tested against and the callback used
+when it is turned off).  What stays in Python: configuration (every
 setting is read from the Python modules that define it, so one source of truth), the messages of
 violations and warnings (C reports codes and numbers), and observers (a run with observers steps
 the compiled machine one instruction at a time and replays its access log).
@@ -419,6 +421,11 @@ class CCPU:
         self._pre = Predecoder(_timing.TimingSettings().dbcond_ar_in_decode)
         self.m = ext.Machine(float(sched.clock_hz), _config(mode, bus.unmapped), self._pre,
                              bool(onchip))
+        # new addresses are decoded in C (emulator/_ccore/decode.c, the same answers as
+        # self._pre's: tests/emulator/test_ccore_cdecode.py); self._pre stays the machine's
+        # callback for when that is turned off (set_flag "c_predecode" 0)
+        self.m.set_flag("c_predecode_dbcond", int(self._pre.dbcond_ar_in_decode))
+        self.m.set_flag("c_predecode", 1)
         # the machine's own event queue serves Python callbacks too (a Python Scheduler handed
         # in must have nothing scheduled yet)
         if getattr(sched, "_heap", None):
@@ -561,6 +568,7 @@ class CCPU:
             return
         settings = model.settings if hasattr(model, "settings") else model
         self._pre.dbcond_ar_in_decode = settings.dbcond_ar_in_decode
+        self.m.set_flag("c_predecode_dbcond", int(settings.dbcond_ar_in_decode))
         self._timing = CTiming(self, settings)
         self.m.set_timing(_timing_dict(settings))
 

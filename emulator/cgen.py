@@ -1,9 +1,10 @@
 """The compiled core's instruction handlers, generated from the instruction table.
 
-    python -m emulator.cgen            # rewrites emulator/_ccore/gen_ops.h and gen_consts.h
+    python -m emulator.cgen            # rewrites emulator/_ccore/gen_ops.h, gen_consts.h, gen_decode.h
     python -m emulator.cgen --check    # exit 1 if a checked-in file is stale
 
-Every form of `emulator.isa.FORMS` becomes one C `case` per combination of the addressing modes
+Every form of `emulator.isa.FORMS` becomes one C handler function (called through a table by
+handler id) per combination of the addressing modes
 its operand fields allow (a G field: register, direct, indirect or immediate; a 3-operand T field:
 register or indirect), so a handler never tests a mode at run time.  A handler reads its operands
 from the predecoded `Op` (register numbers, indirect modes, immediates already converted), runs
@@ -26,6 +27,10 @@ The generated files are checked in (reviewable, and a machine without this scrip
 builds); tests/emulator/test_ccore_gen.py fails when one is stale.  `handler_table()` is the one
 numbering of the handlers, read by this generator and by the predecoder (emulator/ccore.py), and
 `table_hash()` is compiled into the module so a stale build is refused at import.
+
+gen_decode.h holds the decoder's tables for emulator/_ccore/decode.c (generate_decoder): per form
+its fixed bits, fields, first handler and the facts of the predecoder's answer; the Python
+decoder (emulator/decode.py) and predecoder stay the reference (tests/emulator/test_ccore_cdecode.py).
 """
 from __future__ import annotations
 
@@ -39,6 +44,7 @@ from . import isa
 
 OUT = Path(__file__).resolve().parent / "_ccore" / "gen_ops.h"
 CONSTS_OUT = OUT.with_name("gen_consts.h")
+DECODE_OUT = OUT.with_name("gen_decode.h")
 
 #: the chip's numbers the C sources use, each read from the one Python module that defines it:
 #: (C name, module, attribute)
@@ -125,7 +131,8 @@ def generated_files() -> dict[Path, str]:
     from . import cabi
     consts = read_constants(CONSTANTS) + [(n, v, "emulator.cabi") for n, v in cabi.c_constants()]
     return {OUT: generate(),
-            CONSTS_OUT: constants_header(consts, "`python -m emulator.cgen`", "C31_GEN_CONSTS_H")}
+            CONSTS_OUT: constants_header(consts, "`python -m emulator.cgen`", "C31_GEN_CONSTS_H"),
+            DECODE_OUT: generate_decoder()}
 
 # field kinds whose mode is chosen per handler: G (0 reg, 1 direct, 2 indirect, 3 immediate) and
 # T (0 reg, 1 indirect)
@@ -798,22 +805,145 @@ def generate() -> str:
     out.append("")
     out.append("#define C31_NUM_HANDLERS %d" % (len(handler_table()) + 1))
     out.append("")
-    out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
-    out.append("    uint64_t *R = m->r;")
-    out.append("    uint32_t nxt = (pc + 1) & 0xFFFFFF;")
-    out.append("    (void)R; (void)nxt;")
-    out.append("    switch (op->h) {")
-    for (i, modes), hid in sorted(handler_table().items(), key=lambda kv: kv[1]):
+    # one function per handler and a table of them (a call through the table, not a switch
+    # inlined into every run loop: the loops keep their state in registers across it, and the
+    # handlers are compiled once)
+    out.append("typedef uint32_t (*OpFn)(Machine *m, const Op *op, uint32_t pc);")
+    out.append("")
+    out.append("static uint32_t op_illegal(Machine *m, const Op *op, uint32_t pc) {")
+    out.append("    return illegal_op(m, op, pc);")
+    out.append("}")
+    table = sorted(handler_table().items(), key=lambda kv: kv[1])
+    for (i, modes), hid in table:
         f = isa.FORMS[i]
         g = CGen(f, modes)
         _body(g)
-        out.append(f"    case {hid}: {{  /* {f.name} {' '.join(modes)} ({f.sem}) */")
-        out.extend("        " + ln for ln in g.lines)
-        out.append("    }")
-    out.append("    default:")
-    out.append("        return illegal_op(m, op, pc);")
-    out.append("    }")
+        out.append("")
+        out.append(f"/* {f.name} {' '.join(modes)} ({f.sem}) */")
+        out.append(f"static uint32_t op_{hid}(Machine *m, const Op *op, uint32_t pc) {{")
+        out.append("    uint64_t *R = m->r;")
+        out.append("    uint32_t nxt = (pc + 1) & 0xFFFFFF;")
+        out.append("    (void)R; (void)nxt; (void)pc;")
+        out.extend("    " + ln for ln in g.lines)
+        out.append("}")
+    fns = ["op_illegal"] * (len(table) + 2)           # 0: not decoded; the last: illegal
+    for _, hid in table:
+        fns[hid] = f"op_{hid}"
+    out.append("")
+    out.append("static const OpFn OP_FN[C31_NUM_HANDLERS + 1] = {")
+    out.extend(f"    {fn}," for fn in fns)
+    out.append("};")
+    out.append("")
+    out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
+    out.append("    unsigned h = op->h;")
+    out.append("    return (h <= C31_NUM_HANDLERS ? OP_FN[h] : op_illegal)(m, op, pc);")
     out.append("}")
+    return "\n".join(out) + "\n"
+
+
+# the C predecoder's field kinds (emulator.isa.Field.kind) and immediate readings (Field.imm)
+_DK = ("reg", "g", "t3", "ind8", "r3", "r1", "ar3", "rel16", "abs24", "regt", "trap")
+_IMM = ("s16", "u16", "f16")
+
+
+def generate_decoder() -> str:
+    """emulator/_ccore/gen_decode.h: the tables of emulator.decode's decoder and of the answer
+    emulator.ccore.Predecoder makes of a decoded word (handler, flags, timing.instr_timing's
+    register groups), for decode.c's c_predecode; tests/emulator/test_ccore_cdecode.py checks the
+    two answer alike."""
+    from . import cpu as _cpu
+    from . import timing as _timing
+    out = ["/* GENERATED by `python -m emulator.cgen` from emulator/isa.py, emulator/decode.py's",
+           " * rules and emulator/timing.py's instr_timing: do not edit. */",
+           "#ifndef C31_GEN_DECODE_H", "#define C31_GEN_DECODE_H", ""]
+    for i, k in enumerate(_DK):
+        out.append(f"#define DK_{k.upper()} {i}")
+    for i, k in enumerate(_IMM):
+        out.append(f"#define DIMM_{k.upper()} {i}")
+    out.append(f"#define D_IDLE_WORD {c_literal(next(f.bits for f in isa.FORMS if f.name == 'idle'))}")
+    out.append(f"#define D_NUM_REGS {isa.NUM_REGS}")
+    out.append(f"#define D_GROUP_AR {_timing.GROUP_AR}")
+    out.append(f"#define D_GROUP_DP {_timing.GROUP_DP}")
+    out.append(f"#define D_GROUP_SP {_timing.GROUP_SP}")
+    out.append(f"#define D_ILLEGAL_HANDLER {len(handler_table()) + 1}")
+    out.append("")
+    out.append("typedef struct {")
+    out.append("    uint8_t kind, shift, regs_r, imm, tbit, base, delay;")
+    out.append("    int8_t pos[4];        /* g: the handler mode's place per G value (-1 not allowed);")
+    out.append("                             t3: [register, indirect] */")
+    out.append("    uint16_t stride;      /* the handler id's step per mode place */")
+    out.append("} DField;")
+    out.append("")
+    out.append("typedef struct {")
+    out.append("    uint32_t bits, mask;")
+    out.append("    int8_t cond_shift;")
+    out.append("    uint8_t nf, cycles, forbidden, flush, sp, dbcond, nop;")
+    out.append("    int8_t src;           /* the field whose role is \"src\" (the last such), -1 none */")
+    out.append("    uint8_t writes;       /* fields (bits) whose register the instruction writes */")
+    out.append("    uint16_t h0;          /* the handler of the first modes */")
+    out.append("    DField f[6];")
+    out.append("} DForm;")
+    out.append("")
+    table = handler_table()
+    first = {}
+    for (i, modes), hid in table.items():
+        first[i] = min(first.get(i, hid), hid)
+    out.append(f"static const DForm DFORMS[{len(isa.FORMS)}] = {{")
+    for i, f in enumerate(isa.FORMS):
+        assert len(f.fields) <= 6
+        nmodes = [len(_field_modes(fl)) for fl in f.fields]
+        fields = []
+        for j, fl in enumerate(f.fields):
+            stride = 1
+            for n in nmodes[j + 1:]:
+                stride *= n
+            if fl.kind == "g":
+                ms = _field_modes(fl)
+                pos = [ms.index(_G_MODES[g]) if g in fl.modes else -1 for g in range(4)]
+            elif fl.kind == "t3":
+                pos = [_T_MODES.index("reg"), _T_MODES.index("ind"), -1, -1]
+            else:
+                pos = [0, -1, -1, -1]
+            fields.append("{%d, %d, %d, %d, %d, %d, %d, {%s}, %d}" % (
+                _DK.index(fl.kind), fl.shift, int(fl.regs == "R"), _IMM.index(fl.imm), fl.tbit,
+                fl.base, fl.delay, ", ".join(map(str, pos)), stride))
+        roles = {}
+        for j, fl in enumerate(f.fields):
+            roles[fl.role] = j                 # decode.py's raw: the last field of a role
+        writes = 0
+        for role in f.writes:
+            if f.sem == "dbcond" and role == "ar":
+                continue                       # timing.instr_timing: the ARAU's, in decode
+            if role in roles:
+                writes |= 1 << roles[role]
+        out.append("    {%s, %s, %d, %d, %d, %d, %d, %d, %d, %d, %d, %d, %d, {%s}},  /* %s */" % (
+            c_literal(f.bits), c_literal(f.mask), f.cond_shift, len(f.fields), f.cycles,
+            int(f.sem in _cpu.FORBIDDEN_IN_SLOT),
+            int(f.sem in _timing.FLUSH_SEMS and f.cycles > 1), int(f.sem in _timing.SP_SEMS),
+            int(f.sem == "dbcond"), int(f.sem == "nop"), roles.get("src", -1), writes,
+            first[i], ", ".join(fields) if fields else "{0}", f.name))
+    out.append("};")
+    out.append("")
+    starts, lst = [], []
+    for top in range(512):
+        starts.append(len(lst))
+        lst.extend(isa.FORMS.index(f) for f in isa.FORMS_BY_TOP9.get(top, ()))
+    starts.append(len(lst))
+    out.append("/* emulator.isa.FORMS_BY_TOP9: the forms of each top-9-bit prefix, in its order */")
+    out.append(f"static const uint16_t DTOP9_START[513] = {{{', '.join(map(str, starts))}}};")
+    out.append(f"static const uint16_t DTOP9_LIST[{len(lst)}] = {{{', '.join(map(str, lst))}}};")
+    out.append("/* emulator.isa.CONDITIONS: the condition codes that exist */")
+    out.append("static const uint8_t DCOND_OK[32] = {%s};" % ", ".join(
+        str(int(c in isa.CONDITIONS)) for c in range(32)))
+    out.append("/* emulator.isa.INDIRECT_MODES: 1 the displacement field, 0 none/IR0/IR1, -1 reserved */")
+    out.append("static const int8_t DIND_DISP[32] = {%s};" % ", ".join(
+        str(-1 if m not in isa.INDIRECT_MODES else int(isa.INDIRECT_MODES[m][1] == "d"))
+        for m in range(32)))
+    out.append("/* emulator.timing.REG_GROUP by register number */")
+    out.append("static const uint8_t DREG_GROUP[32] = {%s};" % ", ".join(
+        str(_timing.REG_GROUP.get(n, 0)) for n in range(32)))
+    out.append("")
+    out.append("#endif")
     return "\n".join(out) + "\n"
 
 

@@ -337,7 +337,10 @@ class RegisterFile:
         return iter(self._m.regs())
 
     def __eq__(self, other):
-        return list(self) == list(other)
+        try:
+            return list(self) == list(other)
+        except TypeError:                   # not a sequence of registers
+            return NotImplemented
 
 
 class CEvent:

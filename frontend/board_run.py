@@ -776,10 +776,14 @@ def write_outputs(out: Path, run: BoardRun, summary_text: str) -> None:
          textout.labels([f"{_uart_number(u)},{d}" for u, d in uarts], which), ",",
          textout.ints(values)])))
     leds = result.leds
+    if hasattr(leds, "cycles"):                  # peripherals.board.LedChanges: its arrays
+        t, cycles, vals = leds.times, leds.cycles, leds.values
+    else:
+        t = np.fromiter((c.time_s for c in leds), np.float64, len(leds))
+        cycles = np.fromiter((c.cycle for c in leds), np.int64, len(leds))
+        vals = np.fromiter((c.value for c in leds), np.int64, len(leds))
     _write_atomic(out / "leds.csv", _chain(b"t,cycle,value\n", textout.csv_blocks(
-        [textout.fixed9(np.fromiter((c.time_s for c in leds), np.float64, len(leds))), ",",
-         textout.ints(np.fromiter((c.cycle for c in leds), np.int64, len(leds))), ",",
-         textout.ints(np.fromiter((c.value for c in leds), np.int64, len(leds)))])))
+        [textout.fixed9(t), ",", textout.ints(cycles), ",", textout.ints(vals)])))
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["cycle", "t", "pc", "device", "what"])

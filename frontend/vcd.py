@@ -432,9 +432,8 @@ class BoardProbe:
         if self.meter is not None:
             self.meter.update(profile=False)        # its log comes to log() (on_log)
         if self._led is not None:
-            log = self._led[0].log
-            new = log[self._led_seen:]
-            self._led_seen = len(log)
+            new = self._led[0].log_since(self._led_seen)
+            self._led_seen += len(new)
             self._pending.extend((c * self.tpc, self._led[1], format(v & 0xFF, "b"))
                                  for c, v in new)
         self._write(cut)

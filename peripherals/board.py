@@ -148,7 +148,10 @@ class SerialStream:
         return self.values.tobytes()
 
     def __eq__(self, other) -> bool:
-        return list(self) == list(other)
+        try:
+            return list(self) == list(other)
+        except TypeError:                   # not a sequence
+            return NotImplemented
 
     def __repr__(self) -> str:
         return f"SerialStream({self.uart!r}, {len(self)} bytes)"
@@ -161,6 +164,45 @@ class LedChange:
     value: int
 
 
+class LedChanges:
+    """The LED port's changes in time order: a sequence of LedChange backed by arrays (`cycles`,
+    `values`; `times` = cycles / the CPU clock, as LedChange.time_s), so a run of hours costs
+    bytes, not objects.  Equality compares the contents (with another or a list of LedChange)."""
+
+    def __init__(self, cycles, values, clock_hz: float):
+        import numpy as np
+        self.cycles = np.asarray(cycles, dtype=np.int64)
+        self.values = np.asarray(values, dtype=np.int64)
+        self.clock_hz = clock_hz
+
+    @property
+    def times(self):
+        return self.cycles / self.clock_hz
+
+    def __len__(self) -> int:
+        return len(self.cycles)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return LedChanges(self.cycles[k], self.values[k], self.clock_hz)
+        c = int(self.cycles[k])
+        return LedChange(c / self.clock_hz, c, int(self.values[k]))
+
+    def __iter__(self):
+        hz = self.clock_hz
+        for c, v in zip(self.cycles.tolist(), self.values.tolist()):
+            yield LedChange(c / hz, c, v)
+
+    def __eq__(self, other) -> bool:
+        try:
+            return list(self) == list(other)
+        except TypeError:                   # not a sequence
+            return NotImplemented
+
+    def __repr__(self) -> str:
+        return f"LedChanges({len(self)} changes)"
+
+
 @dataclass
 class RunResult:
     seconds: float
@@ -168,7 +210,7 @@ class RunResult:
     instructions: int
     halt: str | None                       # None: ran the whole time; else CPU.run's reason
     serial: dict[str, SerialStream] = field(default_factory=dict)
-    leds: list[LedChange] = field(default_factory=list)
+    leds: "LedChanges | list[LedChange]" = field(default_factory=list)
     violations: list[BoardViolation] = field(default_factory=list)
     #: every violation, the kept ones included; and the ones not kept, counted by kind
     violation_count: int = 0
@@ -663,10 +705,14 @@ class Board:
         return SerialStream.of(uart, host.received)
 
     def result(self, seconds: float, halt: str | None = None) -> RunResult:
-        leds = [LedChange(c / self.sched.clock_hz, c, v)
-                for d in self.devices.values() if getattr(d, "KIND", None) == "led_port"
-                for c, v in d.log]
-        leds.sort(key=lambda ch: ch.cycle)
+        import numpy as np
+        logs = [d.log_array() for d in self.devices.values()
+                if getattr(d, "KIND", None) == "led_port"]
+        log = np.concatenate(logs) if len(logs) > 1 else logs[0] if logs else \
+            np.zeros((0, 2), dtype=np.int64)
+        if len(logs) > 1:                        # by cycle, the ports in order on a tie
+            log = log[np.argsort(log[:, 0], kind="stable")]
+        leds = LedChanges(log[:, 0], log[:, 1], self.sched.clock_hz)
         state = None
         if halt is not None:
             from emulator.isa import REG_NAMES

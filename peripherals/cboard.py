@@ -297,18 +297,49 @@ class AdcView(_DeviceView):
 
 
 class LedView(_DeviceView):
+    """ports.LedPort's view: its log read from the compiled port once each, kept as (n, 2)
+    int64 arrays of (cycle, value) (a 3-hour run's changes cost bytes, not tuples)."""
+
+    def _read(self) -> list:
+        import numpy as np
+        parts = self.__dict__.setdefault("_log_parts", [])
+        n = sum(map(len, parts))
+        new = self._m.board_leds(self._i, n)
+        if new:
+            a = np.array(new, dtype=np.int64).reshape(-1, 2)
+            a.flags.writeable = False
+            parts.append(a)
+        return parts
+
+    def log_since(self, start: int) -> list[tuple[int, int]]:
+        """ports.LedPort.log_since: the (cycle, value) changes from the start-th on."""
+        out, at = [], 0
+        for a in self._read():
+            if at + len(a) > start:
+                out.extend(map(tuple, a[max(0, start - at):].tolist()))
+            at += len(a)
+        return out
+
+    def log_array(self):
+        """ports.LedPort.log_array: every change as an (n, 2) int64 array (cycle, value)."""
+        import numpy as np
+        parts = self._read()
+        if len(parts) > 1:                  # one part from now on (a snapshot keeps its own)
+            a = np.concatenate(parts)
+            a.flags.writeable = False
+            parts[:] = [a]
+        return parts[0] if parts else np.zeros((0, 2), dtype=np.int64)
+
     @property
     def log(self):
-        got = self.__dict__.setdefault("_log", [])
-        got.extend(tuple(e) for e in self._m.board_leds(self._i, len(got)))
-        return list(got)
+        return self.log_since(0)
 
     @property
     def value(self) -> int:
         return self._m.board_device_state("led", self._i)["value"]
 
     def state(self) -> dict:
-        return {"value": self.value, "changes": len(self.log)}
+        return {"value": self.value, "changes": len(self.log_array())}
 
 
 class MuxView(_DeviceView):

@@ -75,6 +75,15 @@ class LedPort:
         #: (cycle, new value) for every change
         self.log: list[tuple[int, int]] = []
 
+    def log_since(self, start: int) -> list[tuple[int, int]]:
+        """The (cycle, value) changes from the start-th on."""
+        return self.log[start:]
+
+    def log_array(self):
+        """Every change as an (n, 2) int64 array (cycle, value)."""
+        import numpy as np
+        return np.array(self.log, dtype=np.int64).reshape(-1, 2)
+
     def read(self, addr: int) -> int:
         self.ctx.violation(self.name, messages.led_read(addr))
         return self._fill

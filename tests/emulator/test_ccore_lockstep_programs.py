@@ -74,7 +74,9 @@ def test_a_machine_is_freed_by_the_collector():
     import weakref
     cpu = _kernel("int", True, 0, "c", 10)
     ref = weakref.ref(cpu)
-    assert cpu.m in gc.get_objects()          # the machine object is tracked by the collector
+    m = cpu.m
+    assert any(o is m for o in gc.get_objects())   # the machine is tracked by the collector
+    del m
     del cpu
     gc.collect()
     assert ref() is None

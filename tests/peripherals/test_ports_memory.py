@@ -32,7 +32,41 @@ def test_led_latch_logs_changes_with_cycles():
     ctx.run_until(30)
     led.write(0x400040, 0x80)
     assert led.log == [(10, 0x01), (30, 0x80)] and led.value == 0x80
+    assert led.log_since(1) == [(30, 0x80)] and led.log_since(2) == []
+    assert led.log_array().tolist() == [[10, 0x01], [30, 0x80]]
     assert led.read(0x400040) == 0 and "write-only LED latch" in ctx.violations[-1].what
+
+
+def test_the_compiled_led_port_read_in_pieces_is_the_python_ports_log():
+    # the firmware's LED changes on the board, the compiled port's log read now and then
+    # (log_since from where the last read ended, log_array, log) against the Python port's
+    from emulator import ccore
+    from frontend.board_run import board_spec, default_image_path
+    from emulator.imagefile import load_image
+    from peripherals.board import Board, LedChange
+    if ccore.unavailable_reason() is not None:
+        pytest.skip("no compiled core")
+    image = load_image(str(default_image_path()))
+    boards = {}
+    for core in ("c", "python"):
+        b = Board(board_spec(None, None), timing=False, core=core, log_conversions=False)
+        b.load(image)
+        boards[core] = b
+    c_led = next(d for d in boards["c"].devices.values() if d.KIND == "led_port")
+    py_led = next(d for d in boards["python"].devices.values() if d.KIND == "led_port")
+    pieces = []
+    for k in range(1, 5):
+        for b in boards.values():
+            b.run(0.15 * k, collect=False)
+        pieces += c_led.log_since(len(pieces))
+        if k == 2:
+            assert c_led.log_array().tolist() == [list(e) for e in py_led.log]
+    assert len(py_led.log) > 10
+    assert pieces == c_led.log == py_led.log
+    r = boards["c"].result(0.6)
+    hz = boards["c"].sched.clock_hz
+    assert list(r.leds) == [LedChange(c / hz, c, v) for c, v in py_led.log]
+    assert r.leds[1:3] == list(r.leds)[1:3] and r.leds[-1] == list(r.leds)[-1]
 
 
 def test_baud_divisor_and_edges():

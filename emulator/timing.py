@@ -39,7 +39,9 @@ or unclear the choice is a field of `TimingSettings` named in the row.
 """
 from __future__ import annotations
 
+from bisect import bisect_left
 from dataclasses import dataclass
+from itertools import repeat
 
 from .asm.operands import Direct, Indirect, Reg
 from .bus import PERIPH_END, PERIPH_START, RAM0_END, RAM0_START, RAM1_END, RAM1_START
@@ -392,6 +394,15 @@ _PRUNE_KEEP = 64
 #: Not a hardware fact: the same placement found with less work (tests/emulator/
 #: test_timing_steady.py runs programs both ways and compares every instruction's cycles).
 STEADY_PATH = True
+#: _prune finds the entries to keep by sorting the keys and bisecting (C-level work) instead of a
+#: comprehension over every entry (off: the comprehension).  Not a hardware fact: the same entries
+#: are kept either way.
+SORTED_PRUNE = True
+#: _alloc on the external bus (one access per cycle; a present entry is a taken cycle) when the
+#: bus is taken somewhere from `start` on: the first run of free cycles found from the list of
+#: the taken ones (one C-level filter) instead of a walk cycle by cycle (off: the walk).  The
+#: same answer, the same DMA delay (the walk meets each taken cycle before the answer once).
+EXT_FULL_RUN = True
 
 
 def base_split(base: int, flush: bool) -> tuple[int, int]:
@@ -436,6 +447,8 @@ class TimingModel:
         self.steady_path = STEADY_PATH
         #: instructions the CPU's steady path placed (a count for tests and profiles)
         self.steady_instructions = 0
+        self.sorted_prune = SORTED_PRUNE
+        self.ext_full_run = EXT_FULL_RUN
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -523,11 +536,33 @@ class TimingModel:
         # the common cases first: the external bus free from `start` on (nothing is taken after
         # _ext_hw; capacity one), one slot with room
         if res == RES_EXT:
-            if start > self._ext_hw:
+            hw = self._ext_hw
+            if start > hw:
                 for k in range(start, start + dur):
                     busy[k] = 1
                 self._ext_hw = start + dur - 1
                 return start
+            if self.ext_full_run:
+                # the walk below, from the taken cycles start .. hw (one C-level filter): the
+                # first run of `dur` free cycles (the bus is free after hw); every taken cycle
+                # before it the walk meets once (a DMA-held one counts as dma)
+                taken = list(filter(busy.__contains__, range(start, hw + 1)))
+                s = start
+                if len(taken) != hw + 1 - start:
+                    for k in taken:
+                        if k - s >= dur:
+                            break
+                        s = k + 1
+                else:
+                    s = hw + 1
+                dma = self._dma[RES_EXT]
+                if dma:
+                    self._dma_delay += sum(map(bool, map(dma.get, range(start, s), repeat(0))))
+                for k in range(s, s + dur):
+                    busy[k] = 1
+                if s + dur - 1 > hw:
+                    self._ext_hw = s + dur - 1
+                return s
         elif dur == 1:
             k = busy.get(start, 0)
             if k < self._capacity[res]:
@@ -608,6 +643,17 @@ class TimingModel:
         # in place (the CPU's timed loop holds the external bus's dict); most entries go, so the
         # few kept are copied rather than the many deleted one by one
         keep = self._ee - _PRUNE_KEEP
+        if self.sorted_prune:
+            for busy in (*self._dma, *self._busy):
+                if busy:
+                    ks = sorted(busy)
+                    i = bisect_left(ks, keep)
+                    if i:
+                        tail = ks[i:]
+                        kept = dict(zip(tail, map(busy.__getitem__, tail)))
+                        busy.clear()
+                        busy.update(kept)
+            return
         for busy in (*self._dma, *self._busy):
             if busy:
                 kept = {k: v for k, v in busy.items() if k >= keep}

@@ -219,3 +219,30 @@ def test_serial_port_not_connected():
     cpu.periph.write(SERIAL_GLOBAL, S_XRESET)
     cpu.periph.write(SERIAL_GLOBAL, S_XRESET)
     assert len(cpu.violations) == 1 and "not connected on this board" in cpu.violations[0]
+
+
+def test_cycle_stealing_same_with_the_bus_search_and_prune_either_way():
+    """The cycle-stealing run above with EXT_FULL_RUN and SORTED_PRUNE on and off (the walk and
+    the comprehension): the same cycles, totals (dma included) and timelines."""
+    src = """ .sect "code"
+start: ldi 20, ar0
+l: ldi @2000h, r0
+ sti r0, @2002h
+ db ar0, l
+ idle
+"""
+    res = assemble(src, "t.asm", sections={"code": 0x809800})
+    out = []
+    for on in (True, False):
+        bus, sched, cpu = build_bare(timing=True, external=True, wait_states=1)
+        load_into(bus, res.image)
+        bare_reset(cpu)
+        cpu.timing.ext_full_run = cpu.timing.sorted_prune = on
+        cpu.pc = 0x809800
+        program(cpu, DMA_INCSRC | DMA_INCDST | DMA_TC | DMA_RUN, 8, src=0x3000)
+        assert cpu.run(10_000) == "idle"
+        t = cpu.timing
+        out.append((cpu.cycles, dict(t.totals), t._ext_hw, [dict(b) for b in t._busy],
+                    [dict(b) for b in t._dma]))
+    assert out[0][1].get("dma", 0) > 0
+    assert out[0] == out[1]

@@ -115,7 +115,7 @@ def _program_machine(on: bool, timing: bool, waits: int, switch: str = "superblo
                                  core="python")
     load_into(bus, res.image)
     bare_reset(cpu)
-    setattr(cpu, switch, on)
+    _switch(cpu, switch, on)
     cpu.pc = sym["start"]
     cpu.set_reg("ar2", RAM1_START)
     cpu.set_reg("ar5", sym["tgt"])
@@ -241,14 +241,23 @@ def test_snapshot_restore_with_superblocks():
 #: locals, its own inner loop), INLINE_TIMED_RAM (timed handlers access internal RAM inline) and
 #: PLACE_FETCH_ONLY (TimingModel.place_fetch) and QUIET_REGISTER_WRITES (fewer calls for
 #: attention)
-TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only", "quiet_wreg")
+TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only", "quiet_wreg",
+                  "model.sorted_prune", "model.ext_full_run")
+
+
+def _switch(cpu, switch: str, on: bool) -> None:
+    """A CPU switch, or the timing model's ("model.<name>": SORTED_PRUNE, EXT_FULL_RUN)."""
+    if switch.startswith("model."):
+        setattr(cpu.timing, switch[6:], on)
+    else:
+        setattr(cpu, switch, on)
 
 
 def _model_state(cpu):
     """The timing model's pipeline state and timelines (what the lazy state stands for)."""
     t = cpu.timing
     return (t._ee, t._d_prev, t._r_prev, t._e_prev, t._ext_hw, t._fetch_after,
-            [dict(b) for b in t._busy], dict(t._ready) if isinstance(t._ready, dict)
+            [dict(b) for b in t._busy], [dict(b) for b in t._dma], dict(t._ready) if isinstance(t._ready, dict)
             else list(t._ready), t.steady_instructions)
 
 
@@ -263,7 +272,7 @@ def _ran(cpu, switch: str) -> bool:
         return cpu.timing.steady_instructions > 0
     if switch == "place_fetch_only":
         return cpu.timing.instructions > cpu.timing.steady_instructions
-    if switch == "quiet_wreg":
+    if switch == "quiet_wreg" or switch.startswith("model."):
         return True                 # (the board test counts the calls for attention)
     return _inlined(cpu)
 
@@ -277,7 +286,7 @@ def test_firmware_on_the_board_same_both_ways(switch):
     attention = [0, 0]
     for on in (True, False):
         board = firmware_board("python", True)
-        setattr(board.cpu, switch, on)
+        _switch(board.cpu, switch, on)
         model = board.cpu.timing
         place_fetch = model.place_fetch
 
@@ -337,7 +346,7 @@ def test_timed_switches_on_random_streams(switch, timing):
         ends = []
         for on in (True, False):
             bus, sched, cpu = stream_machine(code, n, timing, "python")
-            setattr(cpu, switch, on)
+            _switch(cpu, switch, on)
             cpu.enable_budget_log()
             reason = cpu.run(1500)
             ends.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu),
@@ -352,7 +361,7 @@ def test_timed_switches_on_bench_kernels(switch, kind, waits):
     out = []
     for on in (True, False):
         cpu = bench.kernel(kind, 300, True, waits, "python")
-        setattr(cpu, switch, on)
+        _switch(cpu, switch, on)
         cpu.enable_budget_log()
         reason = cpu.run(2_000_000)
         out.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu)))

@@ -608,3 +608,24 @@ def test_end_to_end(name, src, org, want):
     cpu.pc = org
     cpu.run(max_cycles=1000)
     assert cpu.cycles == want
+
+
+@pytest.mark.parametrize("full_run", [True, False])
+def test_external_bus_first_free_run_and_dma_cycles_met(full_run):
+    """rule memory.external_one / dma.steal, by hand: the bus taken at 11, 12 (the DMA's) and
+    14; a 2-cycle access from 10 does not fit at 10 (11 taken) nor at 13 (14 taken): it goes at
+    15, having waited on 11, 12 and 14, one of them the DMA's; a 1-cycle access from 10 fits at
+    10 and one from 11 at 13.  EXT_FULL_RUN (the taken cycles' list) and the walk agree."""
+    from emulator.timing import RES_EXT
+    m = TimingModel()
+    m.ext_full_run = full_run
+    busy = m._busy[RES_EXT]
+    busy.update({11: 1, 12: 1, 14: 1})
+    m._dma[RES_EXT][12] = 1
+    m._ext_hw = 14
+    assert m._alloc(RES_EXT, 10, 2) == 15 and m._ext_hw == 16 and m._dma_delay == 1
+    assert sorted(busy) == [11, 12, 14, 15, 16]
+    assert m._alloc(RES_EXT, 10, 1) == 10 and m._alloc(RES_EXT, 11, 1) == 13
+    assert m._ext_hw == 16
+    # every cycle 10 .. 16 taken now: a 3-cycle access from 10 goes right after, at 17
+    assert m._alloc(RES_EXT, 10, 3) == 17 and m._ext_hw == 19

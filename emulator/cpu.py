@@ -926,10 +926,9 @@ class CPU:
                     n0 = s_n
                     while cyc < lim[0]:
                         try:
-                            h, c, u, w, slow, x = hc[pc]
+                            h, c, u, w, slow, x, rdy, base, fl = hc[pc]
                         except KeyError:
-                            h, c, u, w, slow, x = compile_(pc)
-                        rdy = x[4]
+                            h, c, u, w, slow, x, rdy, base, fl = compile_(pc)
                         if rdy < 0:
                             pnpc = -2
                             if s_n == n0:
@@ -965,8 +964,7 @@ class CPU:
                                     break
                             acc.clear()
                         ld = ds
-                        base = x[2]
-                        if x[3]:
+                        if fl:
                             if npc != pc + 1 or untaken_flushes:
                                 lee = ds + 1 + base
                                 model._fetch_after = lee - FLUSH_REFILL
@@ -1005,7 +1003,10 @@ class CPU:
                             n0 = -1
                         cyc += c
                         if prof is not None:
-                            prof[pc] = prof.get(pc, 0) + c
+                            try:
+                                prof[pc] += c
+                            except KeyError:
+                                prof[pc] = c
                         if npc == re1 and pc == re_ or not lim[0]:
                             # the block end, as below
                             if lim[0] or r[21] & 0x100 and pc == r[26] & 0xFFFFFF and \
@@ -1078,7 +1079,7 @@ class CPU:
                             if failed:
                                 # its handler ran; placed below as the loop would have
                                 pc = b[4][j]
-                                h, c, u, w, slow, x = b[5][j]
+                                h, c, u, w, slow, x, rdy, base, fl = b[5][j]
                                 pnpc = npc
                             else:
                                 pc = b[4][j - 1]
@@ -1086,9 +1087,9 @@ class CPU:
                 if not done:
                     if pnpc == -1:
                         try:
-                            h, c, u, w, slow, x = hc[pc]
+                            h, c, u, w, slow, x, rdy, base, fl = hc[pc]
                         except KeyError:
-                            h, c, u, w, slow, x = compile_(pc)
+                            h, c, u, w, slow, x, rdy, base, fl = compile_(pc)
                     sched.now = cyc
                     if fast and not slow and not (u and ready[u] >= cyc):
                         if lz >= 0:
@@ -1253,11 +1254,10 @@ class CPU:
                                     model.sync(cyc)
                                 flush = x[3]
                                 if flush and npc == pc + 1 and not untaken_flushes:
-                                    c = place_fetch(1, False, u, x[5], x[4])
+                                    c, fast, steady = place_fetch(1, False, u, x[5], x[4])
                                 else:
-                                    c = place_fetch(x[2], flush, u, x[5], x[4])
-                                fast = self._fast_mode = model.canonical()
-                                steady = model.steady_shape()
+                                    c, fast, steady = place_fetch(x[2], flush, u, x[5], x[4])
+                                self._fast_mode = fast
                                 n_other += 1
                             else:
                                 fetch = x[1]
@@ -2041,9 +2041,11 @@ class CPU:
             srdy = fetch[2] if fetch is not None and fetch[3] and fetch[2] < len(model._wtab) \
                 else -1
             # (... and the branch part of its base cycles when it flushes, base_split)
+            # (... and, for the steady path's own loop, srdy, table cycles and flush again: one
+            # unpacking gives them)
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
                      (d, fetch, it.base, it.flush, srdy, it.writes,
-                      base_split(it.base, True)[1] if it.flush else 0))
+                      base_split(it.base, True)[1] if it.flush else 0), srdy, it.base, it.flush)
         if region is not None and region.device is None:
             if len(self.code) >= CODE_CACHE_ENTRIES:
                 self.code.clear()            # evicted whole: compiled again where run again

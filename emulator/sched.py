@@ -19,7 +19,9 @@ NEVER = 1 << 62   # "no event pending": later than any reachable cycle
 
 
 class Event:
-    """A scheduled callback; keep it to cancel().  Cancelled events stay in the heap but do nothing."""
+    """A scheduled callback; keep it to cancel().  Cancelled events stay in the heap but do nothing.
+    The heap holds (cycle, seq, event): its order is compared in C (seq is unique, so events
+    themselves are never compared; __lt__ gives the same order for a sort of events)."""
     __slots__ = ("cycle", "seq", "callback", "args", "cancelled")
 
     def __init__(self, cycle: int, seq: int, callback, args):
@@ -38,7 +40,7 @@ class Scheduler:
         #: CPU instruction-cycle rate (H1 = CLKIN / 2), Hz
         self.clock_hz = float(clock_hz)
         self.now = 0
-        self._heap: list[Event] = []
+        self._heap: list[tuple[int, int, Event]] = []
         self._seq = itertools.count()
         #: called when an event is scheduled earlier than every pending one: the CPU, whose run
         #: loop went until the old next event, registers its "stop and look again" here
@@ -59,9 +61,11 @@ class Scheduler:
         """Schedule callback(*args) at absolute `cycle` (not before now)."""
         if cycle < self.now:
             cycle = self.now
-        ev = Event(int(cycle), next(self._seq), callback, args)
-        earlier = self.on_earlier is not None and ev.cycle < self.next_cycle()
-        heapq.heappush(self._heap, ev)
+        cycle = int(cycle)
+        seq = next(self._seq)
+        ev = Event(cycle, seq, callback, args)
+        earlier = self.on_earlier is not None and cycle < self.next_cycle()
+        heapq.heappush(self._heap, (cycle, seq, ev))
         if earlier:
             self.on_earlier()
         return ev
@@ -77,19 +81,19 @@ class Scheduler:
     def next_cycle(self) -> int:
         """Cycle of the earliest pending event, or NEVER."""
         heap = self._heap
-        while heap and heap[0].cancelled:
+        while heap and heap[0][2].cancelled:
             heapq.heappop(heap)
-        return heap[0].cycle if heap else NEVER
+        return heap[0][0] if heap else NEVER
 
     def run_due(self, cycle: int) -> None:
         """Fire, in order, every event due at or before `cycle`; `now` is each event's cycle while
         it runs and `cycle` afterwards.  Events scheduled by callbacks for <= cycle also fire."""
         heap = self._heap
-        while heap and heap[0].cycle <= cycle:
-            ev = heapq.heappop(heap)
+        while heap and heap[0][0] <= cycle:
+            c, _, ev = heapq.heappop(heap)
             if ev.cancelled:
                 continue
-            self.now = ev.cycle
+            self.now = c
             ev.callback(*ev.args)
         if cycle > self.now:
             self.now = cycle

@@ -741,7 +741,7 @@ class TimingModel:
         """`_place(base, flush, uses, writes, [its fetch], "", lean=True)` for an instruction
         whose only access is its fetch, external with RDY wait states `rdy` (< _WTAB), the cache
         off and notes off (the CPU's timed loop): the same arithmetic for that case, without the
-        access loop; returns the cycles."""
+        access loop; returns (cycles, canonical(), steady_shape()) after it."""
         self._dma_delay = 0
         fs = self._d_prev if self._d_prev > self._fetch_after else self._fetch_after
         w = self._wtab[rdy]
@@ -793,7 +793,11 @@ class TimingModel:
                 t["dma"] = t.get("dma", 0) + dm
             t["wait"] += wt
             t["memory"] += rest - wt
-        return cycles
+        # canonical() and steady_shape() of the state left
+        fs = d_start if d_start > self._fetch_after else self._fetch_after
+        if fs != ee - 2:
+            return cycles, False, False
+        return cycles, True, r_start <= fs + 1 and e_start <= fs + 2 and self._ext_hw < fs
 
     def _place(self, base, flush, uses, writes, accesses, use_names, lean=False):
         """Place one instruction (or interrupt entry); (cycles, causes).  `lean` (the CPU's timed

@@ -234,7 +234,7 @@ l: ldi @2000h, r0
     res = assemble(src, "t.asm", sections={"code": 0x809800})
     out = []
     for on in (True, False):
-        bus, sched, cpu = build_bare(timing=True, external=True, wait_states=1)
+        bus, sched, cpu = build_bare(timing=True, external=True, wait_states=1, core="python")
         load_into(bus, res.image)
         bare_reset(cpu)
         cpu.timing.ext_full_run = cpu.timing.sorted_prune = on

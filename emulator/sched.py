@@ -64,8 +64,14 @@ class Scheduler:
         cycle = int(cycle)
         seq = next(self._seq)
         ev = Event(cycle, seq, callback, args)
-        earlier = self.on_earlier is not None and cycle < self.next_cycle()
-        heapq.heappush(self._heap, (cycle, seq, ev))
+        heap = self._heap
+        earlier = False
+        if self.on_earlier is not None:
+            # cycle < next_cycle(), inline (one call fewer per event)
+            while heap and heap[0][2].cancelled:
+                heapq.heappop(heap)
+            earlier = cycle < heap[0][0] if heap else cycle < NEVER
+        heapq.heappush(heap, (cycle, seq, ev))
         if earlier:
             self.on_earlier()
         return ev

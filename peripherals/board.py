@@ -107,7 +107,22 @@ class SerialByte:
     parity_error: bool = False
 
 
-class SerialStream:
+class _ArraySequence:
+    """A sequence of records backed by arrays: len() is the first array's; equality compares
+    the records (with another such sequence or a list of the records)."""
+    __hash__ = None
+
+    def __len__(self) -> int:
+        return len(self._len_of())
+
+    def __eq__(self, other) -> bool:
+        try:
+            return list(self) == list(other)
+        except TypeError:                   # not a sequence
+            return NotImplemented
+
+
+class SerialStream(_ArraySequence):
     """The bytes one UART's host end decoded, in order: a sequence of SerialByte backed by
     arrays (`times` float64 seconds at the end of each stop bit, `values`, `framing_errors`,
     `parity_errors`), so a run of hours costs bytes, not objects.  `data()` gives the values as
@@ -128,8 +143,8 @@ class SerialStream:
         return cls(uart, [b.time_s for b in hb], [b.value for b in hb],
                    [b.framing_error for b in hb], [b.parity_error for b in hb])
 
-    def __len__(self) -> int:
-        return len(self.values)
+    def _len_of(self):
+        return self.values
 
     def __getitem__(self, k):
         if isinstance(k, slice):
@@ -147,11 +162,6 @@ class SerialStream:
     def data(self) -> bytes:
         return self.values.tobytes()
 
-    def __eq__(self, other) -> bool:
-        try:
-            return list(self) == list(other)
-        except TypeError:                   # not a sequence
-            return NotImplemented
 
     def __repr__(self) -> str:
         return f"SerialStream({self.uart!r}, {len(self)} bytes)"
@@ -164,7 +174,7 @@ class LedChange:
     value: int
 
 
-class LedChanges:
+class LedChanges(_ArraySequence):
     """The LED port's changes in time order: a sequence of LedChange backed by arrays (`cycles`,
     `values`; `times` = cycles / the CPU clock, as LedChange.time_s), so a run of hours costs
     bytes, not objects.  Equality compares the contents (with another or a list of LedChange)."""
@@ -179,8 +189,8 @@ class LedChanges:
     def times(self):
         return self.cycles / self.clock_hz
 
-    def __len__(self) -> int:
-        return len(self.cycles)
+    def _len_of(self):
+        return self.cycles
 
     def __getitem__(self, k):
         if isinstance(k, slice):
@@ -193,11 +203,6 @@ class LedChanges:
         for c, v in zip(self.cycles.tolist(), self.values.tolist()):
             yield LedChange(c / hz, c, v)
 
-    def __eq__(self, other) -> bool:
-        try:
-            return list(self) == list(other)
-        except TypeError:                   # not a sequence
-            return NotImplemented
 
     def __repr__(self) -> str:
         return f"LedChanges({len(self)} changes)"

@@ -737,6 +737,41 @@ class TimingModel:
             cyc += extra
         return cyc, causes
 
+    def _advance(self, d_start, r_start, e_start, ee, flush, writes) -> None:
+        """The state for the next instruction after one placed with these stages and end."""
+        self._d_prev, self._r_prev, self._e_prev, self._ee = d_start, r_start, e_start, ee
+        if flush:
+            self._fetch_after = ee - FLUSH_REFILL
+        if writes:
+            ready = self._ready
+            for m in MASKS_WITH[writes]:
+                ready[m] = ee + 1
+        self._calls += 1
+        if self._calls >= PRUNE_EVERY:
+            self._calls = 0
+            self._prune()
+        self.instructions += 1
+
+    def _split(self, extra: int, reg_stall: int, waits: int) -> tuple[int, int, int, int]:
+        """An instruction's cycles beyond its base as (register, dma, wait, memory): the
+        register stall first, then the DMA's delay, then wait states, the rest memory."""
+        rg = reg_stall if reg_stall < extra else extra
+        rest = extra - rg
+        dm = self._dma_delay if self._dma_delay < rest else rest
+        rest -= dm
+        wt = waits if waits < rest else rest
+        return rg, dm, wt, rest - wt
+
+    def _add_totals(self, b, br, rg, dm, wt, mem) -> None:
+        t = self.totals
+        t["base"] += b
+        t["branch"] += br
+        t["register"] += rg
+        if dm:
+            t["dma"] = t.get("dma", 0) + dm
+        t["wait"] += wt
+        t["memory"] += mem
+
     def place_fetch(self, base, flush, uses, writes, rdy):
         """`_place(base, flush, uses, writes, [its fetch], "", lean=True)` for an instruction
         whose only access is its fetch, external with RDY wait states `rdy` (< _WTAB), the cache
@@ -764,35 +799,15 @@ class TimingModel:
         e_start = r_start + 1 if r_start + 1 > self._ee + 1 else self._ee + 1
         ee = e_start + base - 1
         cycles = ee - self._ee
-        self._d_prev, self._r_prev, self._e_prev, self._ee = d_start, r_start, e_start, ee
-        if flush:
-            self._fetch_after = ee - FLUSH_REFILL
-        if writes:
-            ready = self._ready
-            for m in MASKS_WITH[writes]:
-                ready[m] = ee + 1
-        self._calls += 1
-        if self._calls >= PRUNE_EVERY:
-            self._calls = 0
-            self._prune()
-        self.instructions += 1
+        self._advance(d_start, r_start, e_start, ee, flush, writes)
         b, br = base_split(base, flush)
-        t = self.totals
-        t["base"] += b
-        t["branch"] += br
         extra = cycles - base
         if extra:
-            reg_stall = d_work - d_start
-            rg = reg_stall if reg_stall < extra else extra
-            rest = extra - rg
-            dm = self._dma_delay if self._dma_delay < rest else rest
-            rest -= dm
-            wt = w if w < rest else rest
-            t["register"] += rg
-            if dm:
-                t["dma"] = t.get("dma", 0) + dm
-            t["wait"] += wt
-            t["memory"] += rest - wt
+            self._add_totals(b, br, *self._split(extra, d_work - d_start, w))
+        else:
+            t = self.totals
+            t["base"] += b
+            t["branch"] += br
         # canonical() and steady_shape() of the state left
         fs = d_start if d_start > self._fetch_after else self._fetch_after
         if fs != ee - 2:
@@ -889,19 +904,7 @@ class TimingModel:
             if end > ee:
                 ee = end
         cycles = ee - self._ee
-        # state for the next instruction
-        self._d_prev, self._r_prev, self._e_prev, self._ee = d_start, r_start, e_start, ee
-        if flush:
-            self._fetch_after = ee - FLUSH_REFILL
-        if writes:
-            ready = self._ready
-            for m in MASKS_WITH[writes]:
-                ready[m] = ee + 1
-        self._calls += 1
-        if self._calls >= PRUNE_EVERY:
-            self._calls = 0
-            self._prune()
-        self.instructions += 1
+        self._advance(d_start, r_start, e_start, ee, flush, writes)
         # causes
         b, br = base_split(base, flush)
         extra = cycles - base
@@ -914,22 +917,10 @@ class TimingModel:
             t["base"] += b
             t["branch"] += br
             return cycles, causes
-        rg = reg_stall if reg_stall < extra else extra
-        rest = extra - rg
-        dm = self._dma_delay if self._dma_delay < rest else rest
-        rest -= dm
-        wt = waits if waits < rest else rest
-        mem = rest - wt
+        rg, dm, wt, mem = self._split(extra, reg_stall, waits)
         if lean and notes is None:
             # the same sums as the causes dict below gives totals
-            t = self.totals
-            t["base"] += b
-            t["branch"] += br
-            t["register"] += rg
-            if dm:
-                t["dma"] = t.get("dma", 0) + dm
-            t["wait"] += wt
-            t["memory"] += mem
+            self._add_totals(b, br, rg, dm, wt, mem)
             return cycles, None
         causes = {"base": b}
         if br:

@@ -305,6 +305,26 @@ static uint8_t line_level_at(const Line *l, int64_t t) {
     return steps_at(&l->d, t);
 }
 
+/* line_level_at at each of n increasing times ts: one bisection per waveform, then a walk
+ * (the index of the last step at or before t only moves forward as t grows) */
+static inline int steps_walk(const Steps *s, int i, int64_t t) {
+    while (i < s->n && s->t[i] <= t) i++;
+    return i;
+}
+
+static void line_levels_at(const Line *l, const int64_t *ts, int n, uint8_t *lv) {
+    const Steps *bt = &l->b, *d = &l->d;
+    int j = bt->n == 1 ? 1 : bisect_right(bt, ts[0]);
+    int i = bisect_right(d, ts[0]);
+    for (int k = 0; k < n; k++) {
+        int64_t t = ts[k];
+        if (bt->n != 1) j = steps_walk(bt, j, t);
+        if (bt->v[j - 1 < 0 ? 0 : j - 1]) { lv[k] = SPACE; continue; }
+        i = steps_walk(d, i, t);
+        lv[k] = d->v[i - 1 < 0 ? 0 : i - 1];
+    }
+}
+
 /* earliest time >= t_from at which the line is at `want`; 0 when it never is */
 static int line_find_at(const Line *l, int64_t t_from, int want, int64_t *out) {
     const Steps *bt = &l->b, *ts = &l->d;
@@ -495,7 +515,8 @@ static void rx_finish(Machine *m, int r) {
     const Line *l = &B->lines[x->line];
     uint8_t lv[16];
     int n = x->nsamples, any = 0;
-    for (int k = 0; k < n; k++) { lv[k] = line_level_at(l, x->samples[k]); any |= lv[k]; }
+    line_levels_at(l, x->samples, n, lv);
+    for (int k = 0; k < n; k++) any |= lv[k];
     int bits = x->frame_bits, parity = x->frame_parity;
     uint32_t value = 0;
     for (int i = 0; i < bits; i++) value |= (uint32_t)lv[1 + i] << i;

@@ -252,6 +252,9 @@ struct Machine {
     int steady_block;                   /* cpu.c steady_run on (1, the default) or off
                                            (set_flag "steady_block": the tests' comparison) */
     int64_t steady_block_taken;         /* instructions it timed inline */
+    int steady_place;                   /* steady_run's direct placement on (1, the default) or
+                                           off (set_flag "steady_place": the tests' comparison) */
+    int64_t steady_place_taken;         /* instructions it placed */
     int c_predecode;                    /* decode.c c_predecode for new addresses (1) or the
                                            Python predecoder (0, the default until emulator.ccore
                                            turns it on: set_flag "c_predecode") */

@@ -805,6 +805,25 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
                 }
             }
         }
+        if (c < 0 && nd <= 1 && w <= 7 && !t->cache.enabled && t->place_one && m->steady_place) {
+            /* the direct placement: what timing_cost does for this case (timing_place_fx: the
+             * steady shape's second try, which fails wherever the inline one above did, then
+             * timing_place_one), without its dispatch; the device accesses and the one or two
+             * instructions after each, whose fetch waits for the bus */
+            timing_window(t);
+            int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
+            int64_t f0 = ext_fit(t, fs, w + 1);
+            if (f0 >= 0) {
+                c = timing_place_one(t, base, flush, op->uses, op->writes, w, fs, f0,
+                                     nd ? &m->acc[1] : NULL);
+                if (c >= 0) { t->place_one_taken++; m->steady_place_taken++; }
+            }
+            if (c < 0) {                /* timing_cost's last resort, timing_place */
+                Access *x = &m->acc[0];
+                x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;
+                c = timing_place(t, base, flush, op->uses, op->writes, m->acc, m->nacc);
+            }
+        }
         if (c < 0) {                    /* as the lean loop: the full model */
             Access *x = &m->acc[0];
             x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;

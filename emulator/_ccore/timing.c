@@ -185,7 +185,7 @@ static inline int64_t alloc_slots(Timing *t, int res, int64_t start, int dur) {
     }
 }
 
-static inline int block_of(uint32_t a) {
+static inline __attribute__((always_inline)) int block_of(uint32_t a) {
     if (a >= RAM0_START && a <= RAM1_END) return a <= RAM0_END ? RES_RAM0 : RES_RAM1;
     if (a >= PERIPH_START && a <= PERIPH_END) return RES_PERIPH;
     return RES_NONE;

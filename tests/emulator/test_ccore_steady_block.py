@@ -31,6 +31,6 @@ def test_firmware_on_the_board_same_with_and_without_the_external_fetch_run():
     first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
     assert first is None, f"step {first}"
     assert on.cpu.timing.totals == off.cpu.timing.totals
-    assert on.cpu.timing.state() | {"steady_block_taken": 0} == \
-        off.cpu.timing.state() | {"steady_block_taken": 0}
+    counters = {"steady_block_taken": 0, "steady_place_taken": 0}   # its direct placement too
+    assert on.cpu.timing.state() | counters == off.cpu.timing.state() | counters
     assert_same_end(on, off, SECONDS)

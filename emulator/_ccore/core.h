@@ -97,6 +97,8 @@ typedef struct {
     int64_t min_lookback;      /* smallest (start - ee) an allocation asked for (a self-check) */
     int64_t lo;                /* the timelines hold cycles lo .. lo + TL_SIZE - 1 */
     int dma_used;              /* the DMA timelines hold anything */
+    int cache_used;            /* the cache timeline (RES_CACHE) holds anything: the ring
+                                  clears skip it until a cache hit takes a slot */
     int64_t restarts;
     Timeline busy[NRES];
     Timeline dma[NRES];

@@ -25,6 +25,17 @@ static inline __attribute__((always_inline)) void timing_window(Timing *t) {
     if (t->ee >= t->lo + TL_SIZE / 2 + TL_CHUNK) timing_window_move(t);
 }
 
+/* the n counts from ring index i of every busy timeline that can hold a slot (the cache's only
+ * once a cache hit took one) */
+static inline __attribute__((always_inline)) void busy_clear(Timing *t, size_t i, size_t n) {
+    memset(&t->busy[RES_EXT].cnt[i], 0, n);
+    memset(&t->busy[RES_RAM0].cnt[i], 0, n);
+    memset(&t->busy[RES_RAM1].cnt[i], 0, n);
+    memset(&t->busy[RES_PERIPH].cnt[i], 0, n);
+    if (t->cache_used) memset(&t->busy[RES_CACHE].cnt[i], 0, n);
+}
+_Static_assert(NRES == 5, "busy_clear clears the five busy timelines");
+
 static void timing_window_move(Timing *t) {
     int64_t want = (t->ee - TL_SIZE / 2) & ~(int64_t)(TL_CHUNK - 1);
     if (want <= t->lo) return;
@@ -33,10 +44,9 @@ static void timing_window_move(Timing *t) {
     } else {
         for (int64_t c = t->lo; c < want; c += TL_CHUNK) {
             size_t i = (size_t)c & (TL_SIZE - 1);
-            for (int r = 0; r < NRES; r++) {
-                memset(&t->busy[r].cnt[i], 0, TL_CHUNK);
-                if (t->dma_used) memset(&t->dma[r].cnt[i], 0, TL_CHUNK);
-            }
+            busy_clear(t, i, TL_CHUNK);
+            if (t->dma_used)
+                for (int r = 0; r < NRES; r++) memset(&t->dma[r].cnt[i], 0, TL_CHUNK);
         }
     }
     t->lo = want;
@@ -57,6 +67,7 @@ static void timing_reset(Timing *t) {
     for (int i = 0; i < NRES; i++) { tl_clear(&t->busy[i]); tl_clear(&t->dma[i]); }
     t->lo = -TL_SIZE / 2;
     t->dma_used = 0;
+    t->cache_used = 0;
     t->dma_delay = 0;
     t->last_ext_read_end = -((int64_t)1 << 40);
     t->ext_hw = -((int64_t)1 << 40);
@@ -98,7 +109,7 @@ static __attribute__((noinline)) void timing_jump(Timing *t, int64_t c) {
         size_t i = (size_t)k & (TL_SIZE - 1);
         size_t n = (size_t)(hi - k + 1);
         if (n > TL_SIZE - i) n = TL_SIZE - i;          /* up to the ring's end, then from 0 */
-        for (int r = 0; r < NRES; r++) memset(&t->busy[r].cnt[i], 0, n);
+        busy_clear(t, i, n);
         k += (int64_t)n;
     }
     t->lo = want;
@@ -263,6 +274,7 @@ static int64_t timing_place(Timing *t, int base, int flush, int uses, int writes
         if (a->external) {
             if (t->cache.enabled && cache_fetch(&t->cache, a->addr)) {
                 f_end = alloc1(t, RES_CACHE, fs);
+                t->cache_used = 1;
                 t->last_cache = 1;
             } else {
                 if (t->cache.enabled) t->last_cache = 2;

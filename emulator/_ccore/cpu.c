@@ -724,6 +724,30 @@ static inline int step_one(Machine *m) {
  * ends the run before executing (the lean loop then does the instruction): it returns 1 then, 0
  * when it stopped after an instruction.  Machine.steady_block 0 turns it off
  * (tests/emulator/test_ccore_steady_block.py compares). */
+/* The run loops' tail after the instruction at pc (c cycles, ending at cyc) chose npc: at a block
+ * repeat's end (ST.RM, pc == RE, going on in line) RC counts down and the loop goes back to RS
+ * while RC stays >= 0, else RM is cleared and re_ forgotten (SPRU031 RPTB; also after a call for
+ * attention, which may have changed RM/RE/RS/RC: then the live registers decide); an IDLE is
+ * logged; m->pc is set.  A macro: the loops keep re_ in a register (an inline function taking
+ * its address cost 0.7 % more host instructions). */
+#define RUN_TAIL(m, op, pc, npc, re_, cyc, c) do {                                           \
+    if (((pc) == (re_) || !(m)->limit) && (npc) == (pc) + 1) {                                \
+        uint64_t *R_ = (m)->r;                                                                \
+        if ((R_[21] & ST_RM) && (pc) == (R_[26] & ADDRESS_MASK)) {                            \
+            uint64_t rc_ = (R_[27] - 1) & 0xFFFFFFFFu;                                        \
+            R_[27] = rc_;                                                                     \
+            if (rc_ < 0x80000000u) (npc) = (uint32_t)(R_[25] & ADDRESS_MASK);                 \
+            else {                                                                            \
+                R_[21] &= ~(uint64_t)ST_RM; (re_) = 0xFFFFFFFFu;                              \
+                if ((m)->rpts) { (m)->rpts = 0; attention(m); }   /* interrupts again */      \
+            }                                                                                 \
+        }                                                                                     \
+    }                                                                                         \
+    (m)->pc = (npc);                                                                          \
+    if (((op)->flags & OPF_IDLE) && (m)->logging)                                             \
+        logentry((m), LG_IDLE, 0, (cyc) - (c), (cyc), 0, -1);                                 \
+} while (0)
+
 typedef struct { uint32_t pg; Op *d; int wi; uint64_t *prof; } PageCache;
 
 static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t *cycp, int64_t *insp,
@@ -841,20 +865,7 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         cyc += c;
         m->cycles = cyc;
         m->instructions = ++ins;
-        if ((pc == re_ || !m->limit) && npc == pc + 1) {
-            uint64_t *R = m->r;
-            if ((R[21] & ST_RM) && pc == (R[26] & ADDRESS_MASK)) {
-                uint64_t rc = (R[27] - 1) & 0xFFFFFFFFu;
-                R[27] = rc;
-                if (rc < 0x80000000u) npc = (uint32_t)(R[25] & ADDRESS_MASK);
-                else {
-                    R[21] &= ~(uint64_t)ST_RM; re_ = 0xFFFFFFFFu;
-                    if (m->rpts) { m->rpts = 0; attention(m); }   /* interrupts again */
-                }
-            }
-        }
-        m->pc = npc;
-        if ((op->flags & OPF_IDLE) && m->logging) logentry(m, LG_IDLE, 0, cyc - c, cyc, 0, -1);
+        RUN_TAIL(m, op, pc, npc, re_, cyc, c);
     }
     m->nacc = 0;
     *cycp = cyc; *insp = ins; *rep = re_;
@@ -983,20 +994,7 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
         cyc += c;
         m->cycles = cyc;
         m->instructions = ++ins;
-        if ((pc == re_ || !m->limit) && npc == pc + 1) {
-            uint64_t *R = m->r;
-            if ((R[21] & ST_RM) && pc == (R[26] & ADDRESS_MASK)) {
-                uint64_t rc = (R[27] - 1) & 0xFFFFFFFFu;
-                R[27] = rc;
-                if (rc < 0x80000000u) npc = (uint32_t)(R[25] & ADDRESS_MASK);
-                else {
-                    R[21] &= ~(uint64_t)ST_RM; re_ = 0xFFFFFFFFu;
-                    if (m->rpts) { m->rpts = 0; attention(m); }   /* interrupts again */
-                }
-            }
-        }
-        m->pc = npc;
-        if ((op->flags & OPF_IDLE) && m->logging) logentry(m, LG_IDLE, 0, cyc - c, cyc, 0, -1);
+        RUN_TAIL(m, op, pc, npc, re_, cyc, c);
     }
 }
 

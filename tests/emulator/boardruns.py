@@ -1,6 +1,6 @@
 """The firmware on the paper's board run in short steps, twice with one switch flipped, and the
 two ends compared: the fast paths' equality tests (test_timing_steady, test_superblocks,
-test_ccore_place_one) share these."""
+test_ccore_place_one, test_ccore_steady_block, test_ccore_steady_place) share these."""
 from emulator.bus import RAM0_START
 
 
@@ -25,6 +25,15 @@ def run_in_steps(board, seconds: float, step_s: float, state) -> list:
         board.run(k * step_s, collect=False)
         steps.append(state(board.cpu))
     return steps
+
+
+def flagged_run(flag: str, on: bool, seconds: float, timing: bool = True):
+    """The compiled core's board with set_flag(flag, on), run to `seconds` in 10 ms steps:
+    (board, the registers, PC, cycles and instructions after each step)."""
+    board = firmware_board("c", timing=timing)
+    board.cpu.m.set_flag(flag, int(on))
+    return board, run_in_steps(board, seconds, 0.01, lambda cpu: (list(cpu.r), cpu.pc,
+                                                                   cpu.cycles, cpu.instructions))
 
 
 def assert_same_end(on, off, seconds: float, profile=lambda cpu: cpu.take_profile()) -> None:

@@ -8,7 +8,7 @@ core, the reference, in test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
+from tests.emulator.boardruns import assert_same_end, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -17,10 +17,7 @@ SECONDS = 1.5
 
 
 def _board(place_one: bool):
-    board = firmware_board("c")
-    board.cpu.m.set_flag("place_one", int(place_one))
-    return board, run_in_steps(board, SECONDS, 0.01, lambda cpu: (list(cpu.r), cpu.pc, cpu.cycles,
-                                                                   cpu.instructions))
+    return flagged_run("place_one", place_one, SECONDS)
 
 
 def test_firmware_on_the_board_same_with_and_without_the_one_access_placement():

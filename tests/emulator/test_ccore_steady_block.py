@@ -7,7 +7,7 @@ reference, in test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
+from tests.emulator.boardruns import assert_same_end, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -16,10 +16,7 @@ SECONDS = 1.5
 
 
 def _board(on: bool, timing: bool = True):
-    board = firmware_board("c", timing=timing)
-    board.cpu.m.set_flag("steady_block", int(on))
-    return board, run_in_steps(board, SECONDS, 0.01, lambda cpu: (list(cpu.r), cpu.pc, cpu.cycles,
-                                                                   cpu.instructions))
+    return flagged_run("steady_block", on, SECONDS, timing)
 
 
 def test_firmware_on_the_board_same_with_and_without_the_external_fetch_run():

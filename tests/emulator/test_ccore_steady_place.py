@@ -8,7 +8,7 @@ test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
+from tests.emulator.boardruns import assert_same_end, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -18,10 +18,7 @@ COUNTERS = {"steady_place_taken": 0}
 
 
 def _board(on: bool):
-    board = firmware_board("c", timing=True)
-    board.cpu.m.set_flag("steady_place", int(on))
-    return board, run_in_steps(board, SECONDS, 0.01, lambda cpu: (list(cpu.r), cpu.pc, cpu.cycles,
-                                                                   cpu.instructions))
+    return flagged_run("steady_place", on, SECONDS)
 
 
 def test_firmware_on_the_board_same_with_and_without_the_direct_placement():

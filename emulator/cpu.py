@@ -933,6 +933,11 @@ class CPU:
                             pnpc = -2
                             if s_n == n0:
                                 self._fast_mode = fm0   # as it was for the loop below
+                            # code from ideal memory: not here again until a placement asks the
+                            # model for the shape again (so that a loop in internal RAM does not
+                            # try this loop at each instruction; exact either way: steady only
+                            # says where an instruction may be placed by the steady arithmetic)
+                            steady = False
                             break
                         sched.now = cyc
                         npc = h()

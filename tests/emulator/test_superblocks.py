@@ -151,6 +151,14 @@ def test_interrupts_rptb_delayed_branch_self_modifying_code(timing, waits, chunk
     run's end): the same both ways."""
     on, r_on, s_on = _program(True, timing, waits, chunk)
     off, r_off, s_off = _program(False, timing, waits, chunk)
+    _same_program_ends(on, off, r_on, r_off, s_on, s_off)
+    if not timing or waits:
+        assert on.block_instructions > 0
+
+
+def _same_program_ends(on, off, r_on, r_off, s_on, s_off) -> None:
+    """PROGRAM's two runs ended alike: halt reason, registers, the steps' states, the profile in
+    key order, the log, RAM1's words, and the hand-worked values."""
     assert r_on == r_off and r_on in (None, "idle")
     assert _state(on) == _state(off)
     assert s_on == s_off
@@ -159,8 +167,6 @@ def test_interrupts_rptb_delayed_branch_self_modifying_code(timing, waits, chunk
     assert [on.bus.peek(RAM1_START + k) for k in range(24)] == \
         [off.bus.peek(RAM1_START + k) for k in range(24)]
     _hand_values(on)
-    if not timing or waits:
-        assert on.block_instructions > 0
 
 
 def _hand_values(cpu):
@@ -322,14 +328,8 @@ def test_timed_switches_on_interrupts_rptb_delayed_branch_self_modifying_code(sw
     """PROGRAM (see above) timed, run whole and in runs of a few cycles: the same both ways."""
     on, r_on, s_on = _program(True, True, waits, chunk, switch)
     off, r_off, s_off = _program(False, True, waits, chunk, switch)
-    assert r_on == r_off and r_on in (None, "idle")
-    assert _state(on) == _state(off) and _model_state(on) == _model_state(off)
-    assert s_on == s_off
-    assert _profile_items(on) == _profile_items(off)
-    assert on.take_log() == off.take_log()
-    assert [on.bus.peek(RAM1_START + k) for k in range(24)] == \
-        [off.bus.peek(RAM1_START + k) for k in range(24)]
-    _hand_values(on)
+    assert _model_state(on) == _model_state(off)
+    _same_program_ends(on, off, r_on, r_off, s_on, s_off)
     if waits:
         assert _ran(on, switch)
 

@@ -20,13 +20,14 @@ from operator import le
 from emulator.cabi import RP_DEVICE
 from emulator.sched import Scheduler
 
-from . import messages
+from . import devices, messages
 from .ad1671 import Ad1671
 from .adg506 import Adg506
 from .baud import BaudPort
 from .context import TestContext
 from .devices import build_devices
 from .ports import LedPort, StatusPort
+from .records import BoardError, SerialStream
 from .serialline import HostByte, MAX_TICKS, SerialFeedError, stop_length, HOST_OVERSAMPLING
 from .timebase import install, whole_hz
 from .usart8251 import Usart8251
@@ -123,9 +124,8 @@ class HostView:
             self._n += len(part[1])
 
     def stream(self, uart: str):
-        """Everything decoded so far as a peripherals.board.SerialStream."""
+        """Everything decoded so far as a peripherals.records.SerialStream."""
         import numpy as np
-        from .board import SerialStream
         self._read()
         parts = self._parts
         if not parts:
@@ -357,10 +357,12 @@ def _ratio(x: float) -> tuple[int, int]:
     return a, b
 
 
-def build(board, log_conversions: bool = True):
+def build(board, log_conversions: bool = True, *, no_trace_volts: float,
+          trace_from_first_sample: bool):
     """Create the board's devices in the compiled machine of board.cpu (a CCPU) and return
     (mapped, views): mapped as peripherals.devices.build_devices gives it (start, end, device,
-    region name) with stand-in devices carrying `c_reg`, views by device name."""
+    region name) with stand-in devices carrying `c_reg`, views by device name.  The board's
+    trace settings come from peripherals.board (NO_TRACE_SENSOR_VOLTS, TRACE_TIME_ORIGIN)."""
     spec = board.spec
     m = board.cpu.m
     tb = board.timebase
@@ -380,7 +382,7 @@ def build(board, log_conversions: bool = True):
     open_name = name_of("bus")
     m.board_init(tb.ticks_per_cycle, tb.ticks_per_s, open_name,
                  0xFFFFFFFF if spec.undriven_bits else 0,
-                 _devices_module().UNCONNECTED_VOLTS, _board_module().NO_TRACE_SENSOR_VOLTS)
+                 devices.UNCONNECTED_VOLTS, no_trace_volts)
     line_ids: dict[str, int] = {}
 
     def line(n: str) -> int:
@@ -469,7 +471,6 @@ def build(board, log_conversions: bool = True):
     # the trace's sensor columns
     if board.trace is not None and columns:
         import numpy as np
-        from .board import BoardError
         cols = []
         for c in columns:
             try:
@@ -478,7 +479,7 @@ def build(board, log_conversions: bool = True):
                 raise BoardError(str(e)) from None
             cols.append(np.ascontiguousarray(col, dtype=np.float64))
         t = np.ascontiguousarray(board.trace.t, dtype=np.float64)
-        m.board_trace(t, tuple(cols), _board_module().TRACE_TIME_ORIGIN == "first-sample")
+        m.board_trace(t, tuple(cols), trace_from_first_sample)
     # the bus side: one stand-in per decoded register, as build_devices maps them
     kinds = {("usart8251", "data"): DK_USART_DATA, ("usart8251", "control"): DK_USART_CONTROL,
              ("baud", "divisor"): DK_BAUD, ("adg506", "control"): DK_MUX,
@@ -515,16 +516,6 @@ class OpenBusRegister(_Register):
     def __init__(self, m):
         self.name = "bus"
         self.c_reg = m.board_reg(DK_OPEN, 0)
-
-
-def _devices_module():
-    from . import devices
-    return devices
-
-
-def _board_module():
-    from . import board
-    return board
 
 
 def report_text(board, kind: int, device: str, a: int, b: int, x: float, y: float,

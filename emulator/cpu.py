@@ -196,6 +196,22 @@ BLOCK_MAX_INSTRUCTIONS = 32
 BLOCK_MIN_INSTRUCTIONS = 2
 #: a superblock is built where the loop has come this many times (our choice)
 BLOCK_HOT = 64
+#: traces (CPU._block with trace=True; the instance's traces): superblocks that go on through
+#: branches, calls and returns (along the way the loop last took each one; a guarded exit where
+#: it goes the other way), through register writes and internal data accesses that call for
+#: attention only when the loop would stop (the trace tests the loop's own limit before each
+#: instruction), with the timed loop's steady-path placement summed over the whole trace (the
+#: fetch gaps after flushing instructions included).  A trace is built at a branch target the
+#: timed loop's steady path has reached TRACE_HOT times; between traces that loop runs as
+#: without them.  Not a hardware fact: the same run with less work (off: one instruction at a
+#: time; tests/emulator/test_superblocks.py runs programs both ways and compares everything)
+TRACES = False
+#: instructions at most in one trace (our choice)
+TRACE_MAX_INSTRUCTIONS = 64
+#: a trace is built where the timed loop has come this many times (our choice)
+TRACE_HOT = 16
+#: shorter traces are left to the steady path's loop (our choice)
+TRACE_MIN_INSTRUCTIONS = 4
 _MISSING = object()
 #: instruction words -> their decoding, for the untimed delay-slot check of CPU._step (its form
 #: and mnemonic depend on the word only)
@@ -263,7 +279,7 @@ class CPU:
     #: not machine state (emulator/snapshot.py): the debugger's breakpoints and observers, the
     #: run loop built for them, the compiled instructions (the bus drops a changed page's)
     _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_blocks", "_blk_seen",
-                      "_superblocks")
+                      "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src")
 
     def __init__(self, bus: Bus, sched, mode: str = "microprocessor", onchip: bool = True):
         if mode not in MODES:
@@ -282,7 +298,16 @@ class CPU:
         self._blocks: dict = {}
         self._blk_seen: dict = {}         # superblock keys not built yet -> times come there
         self._superblocks = False
+        self._traces = False
+        self._brl: dict = {}              # traces: branch address -> the next PC it last gave
+        #: traces end at these addresses: branches that went both ways, instructions the steady
+        #: path could not place (a device access, two accesses, a full slot)
+        self._trace_ends: set = set()
+        self._blk_src: dict = {}          # (address, word) -> its handler's body for blocks
         self.block_instructions = 0       # instructions run inside superblocks (tests, profiles)
+        self.trace_builds = 0             # traces compiled, and their instructions (profiles)
+        self.trace_built_instructions = 0
+        self.trace_runs = 0               # traces run (profiles: the average trace's length)
         self._lim = [0]
         self.idle = False
         self.lowpower = False
@@ -328,6 +353,7 @@ class CPU:
         self._ns = self._namespace(observed=False)
         self._code_objs: dict[str, object] = {}
         self.superblocks = SUPERBLOCKS
+        self.traces = TRACES
         self.periph = None
         if onchip:
             from . import onchip as _onchip
@@ -373,16 +399,43 @@ class CPU:
         if on == self._superblocks:
             return
         self._superblocks = on
+        self._blocks_switched()
+
+    @property
+    def traces(self) -> bool:
+        """Whether the timed loop builds and runs traces (TRACES)."""
+        return self._traces
+
+    @traces.setter
+    def traces(self, on: bool) -> None:
+        on = bool(on)
+        if on == self._traces:
+            return
+        self._traces = on
+        self._blocks_switched()
+
+    def _blocks_switched(self) -> None:
+        """Superblocks or traces turned on or off: while either is on the compiled instructions
+        are kept in a bus.CodeCache, which tells the CPU when one is dropped (blocks follow);
+        else a plain dict (its lookups are faster)."""
+        on = self._superblocks or self._traces
         old = self.bus.code_cache
-        new = CodeCache() if on else {}
-        if on:
-            new.on_drop = self._code_dropped
-        elif isinstance(old, CodeCache):
-            old.on_drop = None
-        self.bus.code_cache = self.code = new
+        if on and isinstance(old, CodeCache) or not on and not isinstance(old, CodeCache):
+            new = old
+        else:
+            new = None
+        if new is None:
+            new = CodeCache() if on else {}
+            if on:
+                new.on_drop = self._code_dropped
+            elif isinstance(old, CodeCache):
+                old.on_drop = None
+            self.bus.code_cache = self.code = new
         for d in self._blocks.values():
             d.clear()
         self._blk_seen.clear()
+        self._brl.clear()
+        self._trace_ends.clear()
         self._ns = self._namespace(observed=bool(self._observers))
         self._attention()
 
@@ -896,10 +949,15 @@ class CPU:
         fast = self._fast_mode = model.canonical()
         steady = use_steady and model.steady_shape()
         re_, re1 = self._block_end()
-        blocks = self._block_table(True, prof) if self.superblocks and use_steady else None
+        # traces (TRACES) or superblocks (SUPERBLOCKS): traces are looked for where the steady
+        # path's own loop reaches a branch's next PC, superblocks at each instruction
+        tracing = self._traces and use_steady
+        blocks = self._block_table(True, prof, tracing) if (self.superblocks or tracing) and \
+            use_steady else None
         block_at = self._block_at
+        brl = self._brl
         ones = itertools.repeat(1)
-        inner = lazy and blocks is None
+        inner = lazy and (blocks is None or tracing)
         # (use_steady: notes off)
         fetch_only = self.place_fetch_only and use_steady
         place_fetch = model.place_fetch
@@ -908,7 +966,143 @@ class CPU:
             while cyc < lim[0]:
                 pnpc = -1               # -2: the entry is fetched; >= 0: its handler ran, npc
                 done = False
-                if inner and steady and not cache.enabled:
+                if tracing:
+                    # a trace (TRACES): as a superblock below, but the steady path's lazy state
+                    # goes on through it (its fetches' bus cycles join the pending ones)
+                    if steady and not cache.enabled:
+                        b = blocks.get(pc, _MISSING)
+                        if b is _MISSING or b is not None and re_ in b[1]:
+                            b = block_at(blocks, pc, re_, True, prof, True)
+                        if b is not None:
+                            self._fast_mode = False
+                            err = None
+                            try:
+                                res = b[0](cyc, lim, ready, busy, acc, prof)
+                            except BaseException as e_:
+                                res = (self._blk_index(b, e_.__traceback__), 0, False)
+                                err = e_
+                            if res is not None:
+                                j, npc, failed = res
+                                if j:
+                                    self.block_instructions += j
+                                    self.trace_runs += 1
+                                    t = b[3][j]
+                                    c0 = cyc
+                                    cyc = c0 + t[0]
+                                    if not lazy:
+                                        for s0, e0 in t[11]:
+                                            ext.update(zip(range(c0 + s0, c0 + e0), ones))
+                                        model._ext_hw = c0 + t[1] - 1
+                                        model._d_prev = c0 + t[1]
+                                        model._r_prev = c0 + t[1] + 1
+                                        model._e_prev = c0 + t[2]
+                                        model._ee = cyc
+                                    else:
+                                        if lz < 0:
+                                            lz = c0 - 2
+                                        elif ld != c0 - 2:
+                                            ext.update(fromkeys(range(lz, ld), 1))
+                                            lz = c0 - 2
+                                        g = t[12]
+                                        if g is not None:
+                                            # fetch gaps after flushing instructions
+                                            ext.update(fromkeys(range(lz, c0 + g[0]), 1))
+                                            for s0, e0 in g[1]:
+                                                ext.update(fromkeys(range(c0 + s0, c0 + e0), 1))
+                                            lz = c0 + g[2]
+                                        ld = c0 + t[1]
+                                        lee = cyc
+                                    if t[4] is not None:
+                                        model._fetch_after = c0 + t[4]
+                                    for m, o in t[5]:
+                                        ready[m] = c0 + o
+                                    s_base += t[6]
+                                    s_branch += t[7]
+                                    s_wait += t[8]
+                                    if (s_n + j) // PRUNE_EVERY != s_n // PRUNE_EVERY:
+                                        if lz >= 0:
+                                            ext.update(fromkeys(range(lz, ld), 1))
+                                            model._ext_hw = ld - 1
+                                            model._d_prev = ld
+                                            model._r_prev = ld + 1
+                                            model._e_prev = ld + 2
+                                            model._ee = lee
+                                            lz = -1
+                                        model._prune()
+                                    s_n += j
+                                    fast = steady = t[9]
+                                    sched.now = c0 + t[10]
+                                if err is not None:
+                                    pc = b[4][j]
+                                    raise err
+                                if failed:
+                                    # its handler ran; placed below as the loop would have
+                                    pc = b[4][j]
+                                    if pc not in self._trace_ends:
+                                        self._trace_end(pc)
+                                    h, c, u, w, slow, x, rdy, base, fl = b[5][j]
+                                    pnpc = npc
+                                else:
+                                    pc = b[4][j - 1]
+                                    done = True
+                elif blocks is not None and steady and not cache.enabled:
+                    # a superblock (SUPERBLOCKS, _block): its instructions in the steady shape
+                    # are placed by its prefix table, as the steady path below would one by one
+                    b = block_at(blocks, pc, re_, True, prof, tracing)
+                    if b is not None:
+                        if lz >= 0:
+                            ext.update(fromkeys(range(lz, ld), 1))
+                            model._ext_hw = ld - 1
+                            model._d_prev = ld
+                            model._r_prev = ld + 1
+                            model._e_prev = ld + 2
+                            model._ee = lee
+                            lz = -1
+                        self._fast_mode = False
+                        err = None
+                        try:
+                            res = b[0](cyc, lim, ready, busy, acc, prof)
+                        except BaseException as e_:
+                            res = (self._blk_index(b, e_.__traceback__), 0, False)
+                            err = e_
+                        if res is not None:
+                            j, npc, failed = res
+                            if j:
+                                self.block_instructions += j
+                                self.trace_runs += 1
+                                t = b[3][j]
+                                c0 = cyc
+                                cyc = c0 + t[0]
+                                ext.update(zip(range(c0 - 2, c0 + t[1]), ones))
+                                model._ext_hw = c0 + t[1] - 1
+                                model._d_prev = c0 + t[1]
+                                model._r_prev = c0 + t[1] + 1
+                                model._e_prev = c0 + t[2]
+                                model._ee = cyc
+                                if t[4] is not None:
+                                    model._fetch_after = c0 + t[4]
+                                for m, o in t[5]:
+                                    ready[m] = c0 + o
+                                s_base += t[6]
+                                s_branch += t[7]
+                                s_wait += t[8]
+                                if (s_n + j) // PRUNE_EVERY != s_n // PRUNE_EVERY:
+                                    model._prune()
+                                s_n += j
+                                fast = steady = t[9]
+                                sched.now = c0 + t[10]
+                            if err is not None:
+                                pc = b[4][j]
+                                raise err
+                            if failed:
+                                # its handler ran; placed below as the loop would have
+                                pc = b[4][j]
+                                h, c, u, w, slow, x, rdy, base, fl = b[5][j]
+                                pnpc = npc
+                            else:
+                                pc = b[4][j - 1]
+                                done = True
+                if pnpc == -1 and not done and inner and steady and not cache.enabled:
                     # the steady path's own loop (LAZY_STEADY): the steady path below, for one
                     # instruction after another while the shape holds; an instruction it may not
                     # place goes on below (its handler run, pnpc its next PC), as does one whose
@@ -970,6 +1164,8 @@ class CPU:
                             acc.clear()
                         ld = ds
                         if fl:
+                            if tracing:
+                                brl[pc] = npc
                             if npc != pc + 1 or untaken_flushes:
                                 lee = ds + 1 + base
                                 model._fetch_after = lee - FLUSH_REFILL
@@ -1027,68 +1223,13 @@ class CPU:
                                 limit = lim[0] = self._resume(limit, cyc)
                                 re_, re1 = self._block_end()
                         pc = npc
-                        if not steady:
+                        if not steady or fl and tracing and blocks.get(pc, 0) is not None:
+                            # (traces: a trace may start at a branch's next PC)
                             break
                     if fresh and s_n == n0:
                         lz = -1                 # none placed: nothing pending
                     if pnpc == -1:
                         continue
-                if blocks is not None and steady and not cache.enabled:
-                    # a superblock (SUPERBLOCKS, _block): its instructions in the steady shape
-                    # are placed by its prefix table, as the steady path below would one by one
-                    b = block_at(blocks, pc, re_, True, prof)
-                    if b is not None:
-                        if lz >= 0:
-                            ext.update(fromkeys(range(lz, ld), 1))
-                            model._ext_hw = ld - 1
-                            model._d_prev = ld
-                            model._r_prev = ld + 1
-                            model._e_prev = ld + 2
-                            model._ee = lee
-                            lz = -1
-                        self._fast_mode = False
-                        err = None
-                        try:
-                            res = b[0](cyc, lim, ready, busy, acc, prof)
-                        except BaseException as e_:
-                            res = (self._blk_index(b, e_.__traceback__), 0, False)
-                            err = e_
-                        if res is not None:
-                            j, npc, failed = res
-                            if j:
-                                self.block_instructions += j
-                                t = b[3][j]
-                                c0 = cyc
-                                cyc = c0 + t[0]
-                                ext.update(zip(range(c0 - 2, c0 + t[1]), ones))
-                                model._ext_hw = c0 + t[1] - 1
-                                model._d_prev = c0 + t[1]
-                                model._r_prev = c0 + t[1] + 1
-                                model._e_prev = c0 + t[2]
-                                model._ee = cyc
-                                if t[4]:
-                                    model._fetch_after = cyc - FLUSH_REFILL
-                                for m, o in t[5]:
-                                    ready[m] = c0 + o
-                                s_base += t[6]
-                                s_branch += t[7]
-                                s_wait += t[8]
-                                if (s_n + j) // PRUNE_EVERY != s_n // PRUNE_EVERY:
-                                    model._prune()
-                                s_n += j
-                                fast = steady = t[9]
-                                sched.now = c0 + t[10]
-                            if err is not None:
-                                pc = b[4][j]
-                                raise err
-                            if failed:
-                                # its handler ran; placed below as the loop would have
-                                pc = b[4][j]
-                                h, c, u, w, slow, x, rdy, base, fl = b[5][j]
-                                pnpc = npc
-                            else:
-                                pc = b[4][j - 1]
-                                done = True
                 if not done:
                     if pnpc == -1:
                         try:
@@ -1750,43 +1891,49 @@ class CPU:
             d.clear()
         self._blk_seen.clear()
 
-    def _block_table(self, timed: bool, prof) -> dict:
-        """The superblocks of one kind of loop (timed or not, profile kept or not) by start
-        address, or (start, RE) for one cut at a block-repeat end; None: none starts there."""
-        key = (timed, prof is not None)
+    def _block_table(self, timed: bool, prof, trace: bool = False) -> dict:
+        """The superblocks (or traces) of one kind of loop (timed or not, profile kept or not)
+        by start address, or (start, RE) for one cut at a block-repeat end; None: none starts
+        there."""
+        key = (timed, prof is not None, trace)
         d = self._blocks.get(key)
         if d is None:
             d = self._blocks[key] = {}
         return d
 
-    def _block_at(self, blocks: dict, pc: int, re_: int, timed: bool, prof):
+    def _block_at(self, blocks: dict, pc: int, re_: int, timed: bool, prof, trace=False):
         """The superblock the loop runs at `pc` (`blocks`: its _block_table), the one cut at a
-        block-repeat end `re_` when that falls inside it; None when there is none (yet)."""
+        block-repeat end `re_` when that falls inside it (before its last instruction); None
+        when there is none (yet)."""
         b = blocks.get(pc, _MISSING)
         if b is _MISSING:
-            b = self._block(pc, -1, timed, prof)
-        if b is not None and b[1] <= re_ < b[2]:
+            b = self._block(pc, -1, timed, prof, trace)
+        if b is not None and re_ in b[1]:
             b = blocks.get((pc, re_), _MISSING)
             if b is _MISSING:
-                b = self._block(pc, re_, timed, prof)
+                b = self._block(pc, re_, timed, prof, trace)
         return b
 
-    def _block(self, pc: int, stop: int, timed: bool, prof):
+    def _block(self, pc: int, stop: int, timed: bool, prof, trace=False):
         """The superblock at (pc, stop) once the loop has come there BLOCK_HOT times (compiling
-        one costs about what a few hundred of its instructions do), else None; kept in the
-        table of its kind (_block_table)."""
-        table = self._block_table(timed, prof)
+        one costs about what a few hundred of its instructions do; traces: TRACE_HOT), else
+        None; kept in the table of its kind (_block_table)."""
+        table = self._block_table(timed, prof, trace)
         key = pc if stop < 0 else (pc, stop)
         seen = self._blk_seen
-        k = seen.get(key, 0) + 1
-        if k < BLOCK_HOT:
-            seen[key] = k
+        skey = (trace, key)
+        k = seen.get(skey, 0) + 1
+        if k < (TRACE_HOT if trace else BLOCK_HOT):
+            seen[skey] = k
             return None
-        seen.pop(key, None)
-        b = table[key] = self._block_build(pc, stop, timed, prof)
+        seen.pop(skey, None)
+        b = table[key] = self._block_build(pc, stop, timed, prof, trace)
+        if b is not None and trace:
+            self.trace_builds += 1
+            self.trace_built_instructions += len(b[4])
         return b
 
-    def _block_build(self, pc: int, stop: int, timed: bool, prof):
+    def _block_build(self, pc: int, stop: int, timed: bool, prof, trace: bool = False):
         """Build the superblock starting at `pc` (see SUPERBLOCKS), ending at `stop` at the latest
         when stop >= 0 (a block-repeat end): a tuple (function, first, last address, prefix
         table, addresses, entries), or None when fewer than two instructions qualify.
@@ -1813,8 +1960,12 @@ class CPU:
         s = 0                               # start cycle of the instruction, from the block's
         last_write: dict = {}               # mask -> ready (relative) written inside the block
         prechecks = []                      # (mask, relative D) for _ready before the block
+        cap = TRACE_MAX_INSTRUCTIONS if trace else BLOCK_MAX_INSTRUCTIONS
+        brl = self._brl
+        srcs = self._blk_src
+        ends = self._trace_ends
         try:
-            while len(items) < BLOCK_MAX_INSTRUCTIONS and a >> PAGE_BITS == page:
+            while len(items) < cap and (trace or a >> PAGE_BITS == page):
                 region = bus.region_at(a)
                 if region is None or region.device is not None:
                     break
@@ -1824,16 +1975,38 @@ class CPU:
                 d = e[5][0] if timed else decode(bus.peek(a), a)
                 if d.form is None:
                     break
-                src = _generate(d)
-                body = _simplify([ln[4:] for ln in src.splitlines()[1:]])
-                rets = [i for i, ln in enumerate(body) if ln.lstrip().startswith("return")]
+                skey = (a, d.word)
+                got = srcs.get(skey)
+                if got is None:
+                    src = _generate(d)
+                    body = _simplify([ln[4:] for ln in src.splitlines()[1:]])
+                    rets = [i for i, ln in enumerate(body) if ln.lstrip().startswith("return")]
+                    inline = len(rets) == 1 and rets[0] == len(body) - 1 and \
+                        body[-1].startswith("return ")
+                    names = frozenset(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", src))
+                    if len(srcs) >= CODE_CACHE_ENTRIES:
+                        srcs.clear()
+                    srcs[skey] = (body, inline, names)
+                else:
+                    body, inline, names = got
                 nxt = (a + 1) & ADDRESS_MASK
-                inline = len(rets) == 1 and rets[0] == len(body) - 1 and \
-                    body[-1].startswith("return ")
-                names = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", src))
                 special = bool(names & _ATTENTION_NAMES)
-                end = special or not inline or body[-1] != f"return {nxt}"
                 mem = bool(names & {"rd", "wr"})
+                # traces: where the trace goes on after this instruction (None: it ends here)
+                follow = None
+                if not inline:
+                    end = True
+                elif not trace:
+                    end = special or body[-1] != f"return {nxt}"
+                else:
+                    end = bool(names & _ATTENTION_NAMES - {"wreg"})
+                    ret = body[-1][len("return "):]
+                    if ret.isdigit():
+                        follow = int(ret)
+                    else:
+                        follow = brl.get(a)
+                    if follow is None or follow == pc or a in ends:
+                        end = True
                 # 1: sched.now for a device or helper, 2: may call for attention (a device, a
                 # helper, a plain write that drops a compiled instruction)
                 touches = (1 if mem or special else 0) | (2 if mem or special or "wp" in names
@@ -1858,7 +2031,7 @@ class CPU:
                     for m in e[3]:
                         last_write[m] = ee + 1
                     cost = wt + base
-                    if x[3] or base > 1:
+                    if (x[3] and not trace) or (base > 1 and not x[3]):
                         end = True
                     if mem:
                         body = _inline_internal(body, ds, es)
@@ -1866,19 +2039,24 @@ class CPU:
                 else:
                     cost = e[1]
                     info = None
-                items.append((a, e, body, inline, mem, touches, cost, s, info))
+                if end or a == stop:
+                    follow = None
+                items.append((a, e, body, inline, mem, touches, cost, s, info, follow,
+                              "wreg" in names))
                 s += cost
                 if end or a == stop:
                     break
-                a = nxt
+                a = nxt if follow is None else follow
         finally:
             self.pc_of_current_instruction = saved_pc
-        if len(items) < BLOCK_MIN_INSTRUCTIONS:
+        if len(items) < (TRACE_MIN_INSTRUCTIONS if trace else BLOCK_MIN_INSTRUCTIONS):
             return None
-        return self._block_compile(items, timed, prof is not None, prechecks)
+        return self._block_compile(items, timed, prof is not None, prechecks, trace)
 
-    def _block_compile(self, items, timed: bool, withprof: bool, prechecks):
+    def _block_compile(self, items, timed: bool, withprof: bool, prechecks, trace=False):
         """The superblock's function and prefix table (see _block)."""
+        if trace:
+            return self._trace_compile(items, timed, withprof, prechecks)
         L = len(items)
         out = ["def make(_model, _WT, _sched, _H, _chk, _cpu, _irp, _iwp):"]
         if timed:
@@ -1896,7 +2074,7 @@ class CPU:
         out.append(ind + " return None")
         handlers = []
         lines = []                      # the first source line of each instruction
-        for k, (a, e, body, inline, mem, touches, cost, st, info) in enumerate(items):
+        for k, (a, e, body, inline, mem, touches, cost, st, info, _f, _w) in enumerate(items):
             last = k == L - 1
             nxt = (a + 1) & ADDRESS_MASK
             lines.append(len(out) + 1)
@@ -1928,34 +2106,138 @@ class CPU:
         model = self._timing
         fn = loc["make"](model, model._wtab if timed else None, self.sched, tuple(handlers),
                          self._blk_check, self, self._irp, self._iwp)
-        return (fn, items[0][0], items[-1][0], pre, tuple(it[0] for it in items),
-                tuple(it[1] for it in items), tuple(lines))
+        return (fn, frozenset(it[0] for it in items[:-1]), items[-1][0], pre,
+                tuple(it[0] for it in items), tuple(it[1] for it in items), tuple(lines))
+
+    def _trace_compile(self, items, timed: bool, withprof: bool, prechecks):
+        """A trace's function and prefix table (TRACES; the superblock's, see _block): before
+        each instruction the loop's own test (its start before the limit, which a call for
+        attention sets to 0: `_L` is read again after each instruction that may call); after a
+        branch whose next PC is not the one the trace follows, a guarded exit with that
+        instruction done (its placement does not depend on its way: untaken branches flush too,
+        see _block_build); an instruction that may write ST exits before its placement when the
+        cache came on (the loop's steady path would not place it either)."""
+        L = len(items)
+        out = ["def make(_model, _WT, _sched, _H, _chk, _cpu, _irp, _iwp, _brl, _cache):"]
+        if timed:
+            out.append(" def blk(_c0, _lim, _ready, _busy, _acc, _pf):")
+        else:
+            out.append(" def blk(_c0, _lim, _pf):")
+        ind = "  "
+        if timed:
+            tests = ["_model._wtab is not _WT"]
+            for u, ds in prechecks:
+                tests.append(f"_ready[{u}] > _c0 + {ds}")
+            out.append(ind + "if " + " or ".join(tests) + ":")
+            out.append(ind + " return None")
+        out.append(ind + "_L = _lim[0] - _c0")
+        handlers = []
+        lines = []                      # the first source line of each instruction
+        for k, (a, e, body, inline, mem, touches, cost, st, info, follow, wst) in \
+                enumerate(items):
+            last = k == L - 1
+            if k:
+                out.append(ind + f"if {st} >= _L:")
+                out.append(ind + f" return {k}, {a}, False")
+            lines.append(len(out) + 1)
+            if touches & 1:
+                out.append(ind + f"_sched.now = _c0 + {st}")
+            if inline:
+                for ln in body[:-1]:
+                    out.append(ind + ln)
+                ret = body[-1][len("return "):]
+                if ret.isdigit():
+                    npc = ret
+                else:
+                    out.append(ind + "_npc = " + ret)
+                    npc = "_npc"
+            else:
+                handlers.append(e[0])
+                out.append(ind + f"_npc = _H[{len(handlers) - 1}]()")
+                npc = "_npc"
+            if timed and mem:
+                out.append(ind + f"if _acc and _chk(_acc, _c0 + {info[3]}, _WT):")
+                out.append(ind + f" return {k}, {npc}, True")
+            if timed and wst:
+                out.append(ind + "if _cache.enabled:")
+                out.append(ind + f" return {k}, {npc}, True")
+            if withprof:
+                out.append(ind + f"_pf[{a}] = _pf.get({a}, 0) + {cost}")
+            if last:
+                out.append(ind + f"return {L}, {npc}, False")
+                break
+            if npc == "_npc":
+                out.append(ind + f"if _npc != {follow}:")
+                out.append(ind + f"  _cpu._trace_end({a}, _npc)")
+                out.append(ind + f"  return {k + 1}, _npc, False")
+            if touches:
+                out.append(ind + "_L = _lim[0] - _c0")
+        out.append(" return blk")
+        src = "\n".join(out) + "\n"
+        pre = self._block_prefix(items, timed)
+        loc: dict = {}
+        exec(compile(src, f"<c3x trace 0x{items[0][0]:06x}>", "exec"), self._ns, loc)
+        model = self._timing
+        fn = loc["make"](model, model._wtab if timed else None, self.sched, tuple(handlers),
+                         self._blk_check, self, self._irp, self._iwp, self._brl,
+                         model.cache if timed else None)
+        return (fn, frozenset(it[0] for it in items[:-1]), items[-1][0], pre,
+                tuple(it[0] for it in items), tuple(it[1] for it in items), tuple(lines))
+
+    def _trace_end(self, a: int, npc=None) -> None:
+        """Traces learn where to end: at `a`, a branch that went the other way (`npc` now its
+        last next PC) or an instruction the steady path could not place; the traces that go on
+        past it are dropped (built again shorter where the loop comes again)."""
+        if npc is not None:
+            self._brl[a] = npc
+        if a in self._trace_ends:
+            return
+        self._trace_ends.add(a)
+        for (timed, withprof, trace), d in self._blocks.items():
+            if trace:
+                for key in [k for k, b in d.items() if b is not None and a in b[1]]:
+                    del d[key]
 
     @staticmethod
     def _block_prefix(items, timed: bool) -> list:
         """A superblock's prefix table: row j, the bookkeeping of its first j instructions
-        (untimed: their cycles; timed: cycles, the last one's D, E and end, whether it flushes,
-        the register windows written, the steady path's base, branch and wait cycles, whether
-        the next may take the steady path, and the last one's start)."""
+        (untimed: their cycles; timed: cycles, the last one's D, E and end, where the next fetch
+        may start after the last flush (relative, None: none), the register windows written,
+        the steady path's base, branch and wait cycles, whether the next may take the steady
+        path, the last one's start, and the external bus cycles the fetches took: runs
+        (start, end) relative to the first's start, apart after a flushing instruction of more
+        than one cycle, where the next fetch starts late)."""
         pre = [None]
         if timed:
             sb = sbr = sw = 0
             rw: dict = {}
-            for (a, e, body, inline, mem, touches, cost, st, info) in items:
-                wt, base, flush, ds, es, ee, wmasks = info
+            fa = None
+            runs: list = []
+            for it in items:
+                st = it[7]
+                wt, base, flush, ds, es, ee, wmasks = it[8]
                 b1, b2 = base_split(base, True) if flush else (base, 0)
                 sb += b1
                 sbr += b2
                 sw += wt
                 for m in wmasks:
                     rw[m] = ee + 1
+                if flush:
+                    fa = ee - FLUSH_REFILL
+                if runs and runs[-1][1] == st - 2:
+                    runs[-1] = (runs[-1][0], ds)
+                else:
+                    runs.append((st - 2, ds))
                 steady_after = True if flush else base == 1
-                pre.append((ee, ds, es, ee, bool(flush), tuple(rw.items()), sb, sbr, sw,
-                            steady_after, st))
+                # (the lazy form of the runs: None for one, else the first one's end, the
+                # middle ones, the last one's start)
+                gaps = None if len(runs) == 1 else (runs[0][1], tuple(runs[1:-1]), runs[-1][0])
+                pre.append((ee, ds, es, ee, fa, tuple(rw.items()), sb, sbr, sw,
+                            steady_after, st, tuple(runs), gaps))
         else:
             pre = [0]
-            for (a, e, body, inline, mem, touches, cost, st, info) in items:
-                pre.append(st + cost)
+            for it in items:
+                pre.append(it[7] + it[6])
         return pre
 
     def _blk_check(self, acc, ds, wtab) -> bool:

@@ -308,6 +308,7 @@ class CPU:
         self.trace_builds = 0             # traces compiled, and their instructions (profiles)
         self.trace_built_instructions = 0
         self.trace_runs = 0               # traces run (profiles: the average trace's length)
+        self.trace_guard_exits = 0        # traces left at a branch that went the other way
         self._lim = [0]
         self.idle = False
         self.lowpower = False
@@ -1028,7 +1029,11 @@ class CPU:
                                             model._e_prev = ld + 2
                                             model._ee = lee
                                             lz = -1
+                                        # as the steady path prunes: after the instruction that
+                                        # makes the count a multiple (what came after is kept)
+                                        model._ee = c0 + b[3][PRUNE_EVERY - s_n % PRUNE_EVERY][0]
                                         model._prune()
+                                        model._ee = cyc
                                     s_n += j
                                     fast = steady = t[9]
                                     sched.now = c0 + t[10]
@@ -1087,7 +1092,11 @@ class CPU:
                                 s_branch += t[7]
                                 s_wait += t[8]
                                 if (s_n + j) // PRUNE_EVERY != s_n // PRUNE_EVERY:
+                                    # as the steady path prunes: after the instruction that
+                                    # makes the count a multiple (what came after is kept)
+                                    model._ee = c0 + b[3][PRUNE_EVERY - s_n % PRUNE_EVERY][0]
                                     model._prune()
+                                    model._ee = cyc
                                 s_n += j
                                 fast = steady = t[9]
                                 sched.now = c0 + t[10]
@@ -2190,6 +2199,7 @@ class CPU:
         past it are dropped (built again shorter where the loop comes again)."""
         if npc is not None:
             self._brl[a] = npc
+            self.trace_guard_exits += 1
         if a in self._trace_ends:
             return
         self._trace_ends.add(a)

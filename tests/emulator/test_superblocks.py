@@ -19,6 +19,8 @@ from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_ste
 @pytest.fixture(autouse=True)
 def _hot_at_once(monkeypatch):
     monkeypatch.setattr(cpu_mod, "BLOCK_HOT", 1)
+    # traces at a branch target's second visit (the first gives the branches' ways)
+    monkeypatch.setattr(cpu_mod, "TRACE_HOT", 2)
 
 
 def _state(cpu):
@@ -248,7 +250,7 @@ def test_snapshot_restore_with_superblocks():
 #: PLACE_FETCH_ONLY (TimingModel.place_fetch) and QUIET_REGISTER_WRITES (fewer calls for
 #: attention)
 TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only", "quiet_wreg",
-                  "model.sorted_prune", "model.ext_full_run")
+                  "model.sorted_prune", "model.ext_full_run", "traces")
 
 
 def _switch(cpu, switch: str, on: bool) -> None:
@@ -280,6 +282,8 @@ def _ran(cpu, switch: str) -> bool:
         return cpu.timing.instructions > cpu.timing.steady_instructions
     if switch == "quiet_wreg" or switch.startswith("model."):
         return True                 # (the board test counts the calls for attention)
+    if switch == "traces":
+        return cpu.block_instructions > 0
     return _inlined(cpu)
 
 
@@ -318,6 +322,10 @@ def test_firmware_on_the_board_same_both_ways(switch):
     assert on.cpu.timing.steady_instructions > 0.5 * on.cpu.instructions
     if switch == "inline_ram":
         assert _inlined(on.cpu) and not _inlined(off.cpu)
+    if switch == "traces":
+        # most of the firmware runs in traces, which go on through branches (TRACE_HOT 2)
+        assert on.cpu.block_instructions > 0.4 * on.cpu.instructions
+        assert on.cpu.trace_guard_exits > 0 and off.cpu.block_instructions == 0
 
 
 @pytest.mark.parametrize("switch", TIMED_SWITCHES)
@@ -379,3 +387,62 @@ def test_quiet_register_writes_untimed_board():
     (on, s_on), (off, s_off) = ends
     assert s_on == s_off
     assert_same_end(on, off, 0.4, profile=_profile_items)
+
+
+# -- traces (TRACES): guarded exits and self-modifying code ------------------------------------
+GUARDS = """
+        .text
+        .word start
+start:  ldi 40, ar1
+loop:   addi 1, r0
+        tstb 1, r0
+        beq even                ; taken every other pass: the trace's guard exits both ways
+        addi 10, r1
+        br join
+even:   addi 100, r2
+        sti r5, *ar5            ; a store into the trace's own code (patch: ADDI 1000, R4)
+join:   addi 1, r6
+patch:  addi 7, r4
+        db ar1, loop
+done:   idle
+        br done
+new:    addi 1000, r4
+"""
+
+
+def _guards(on: bool):
+    from emulator.asm import assemble
+    from emulator.run import bare_reset, build_bare, load_into
+    res = assemble(GUARDS, "<traces>")
+    assert not res.errors, res.errors
+    sym = {k: v.value for k, v in res.image.symbols.items()}
+    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=1, core="python")
+    load_into(bus, res.image)
+    bare_reset(cpu)
+    cpu.traces = on
+    cpu.pc = sym["start"]
+    cpu.set_reg("ar5", sym["patch"])
+    # R5: the word stored over `patch` at every even pass, `new`'s (ADDI 1000, R4)
+    cpu.set_reg("r5", bus.peek(sym["new"]))
+    cpu.enable_budget_log()
+    return cpu, sym
+
+
+def test_trace_guards_exit_both_ways_and_follow_stored_code():
+    """A branch that goes one way and then the other inside traces, and a store into a later
+    instruction of the same trace: the same registers, cycles, model state and profile with
+    traces and without, and the hand values: 41 passes (DB from AR1 = 40), 21 odd R0 (R1 +=
+    10 each), 20 even (R2 += 100 each); R4: ADDI 7 at the first pass, then the stored ADDI
+    1000 (the first even pass stores it before it runs) 40 times."""
+    ends = []
+    for on in (True, False):
+        cpu, sym = _guards(on)
+        reason = cpu.run(100_000)
+        ends.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu), cpu))
+    assert ends[0][:4] == ends[1][:4]
+    cpu = ends[0][4]
+    assert ends[0][0] == "idle"
+    m = 0xFFFFFFFF
+    assert cpu.r[0] & m == 41 and cpu.r[1] & m == 210 and cpu.r[2] & m == 2000
+    assert cpu.r[6] & m == 41 and cpu.r[4] & m == 7 + 40 * 1000
+    assert cpu.block_instructions > 0 and cpu.trace_guard_exits > 0

@@ -279,7 +279,8 @@ class CPU:
     #: not machine state (emulator/snapshot.py): the debugger's breakpoints and observers, the
     #: run loop built for them, the compiled instructions (the bus drops a changed page's)
     _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_blocks", "_blk_seen",
-                      "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src")
+                      "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src", "_trace_prof",
+                      "_trace_prof_u")
 
     def __init__(self, bus: Bus, sched, mode: str = "microprocessor", onchip: bool = True):
         if mode not in MODES:
@@ -304,6 +305,8 @@ class CPU:
         #: path could not place (a device access, two accesses, a full slot)
         self._trace_ends: set = set()
         self._blk_src: dict = {}          # (address, word) -> its handler's body for blocks
+        self._trace_prof = None           # the profile dict the timed traces add to
+        self._trace_prof_u = None         # and the untimed ones
         self.block_instructions = 0       # instructions run inside superblocks (tests, profiles)
         self.trace_builds = 0             # traces compiled, and their instructions (profiles)
         self.trace_built_instructions = 0
@@ -781,9 +784,94 @@ class CPU:
         cyc = self.cycles
         n = 0
         re_, re1 = self._block_end()
-        blocks = self._block_table(False, prof) if self.superblocks else None
+        tracing = self._traces
+        blocks = self._block_table(False, prof, tracing) if self.superblocks or tracing \
+            else None
         block_at = self._block_at
+        brl = self._brl
+        if tracing and prof is not None and prof is not self._trace_prof_u:
+            # traces add to the profile dict they were built with (take_profile made a new one)
+            self._trace_prof_u = prof
+            blocks.clear()
         try:
+            while tracing and cyc < lim[0]:
+                # traces (TRACES): one where there is one, else the loop below to the next
+                # control transfer, where one may start
+                b = blocks.get(pc, _MISSING)
+                if b is _MISSING or b is not None and re_ in b[1]:
+                    b = block_at(blocks, pc, re_, False, prof, True)
+                if b is not None:
+                    try:
+                        res = b[0](cyc, lim, prof)
+                    except BaseException as e_:
+                        k = self._blk_index(b, e_.__traceback__)
+                        cyc += b[3][k]
+                        n += k
+                        pc = b[4][k]
+                        raise
+                if b is not None and res is not None:
+                    j = res[0]
+                    npc = res[1]
+                    self.block_instructions += j
+                    self.trace_runs += 1
+                    sched.now = cyc + b[3][j - 1]
+                    cyc += b[3][j]
+                    n += j
+                    pc = b[4][j - 1]
+                    if npc == re1 and pc == re_ or not lim[0]:
+                        # the block end, as below
+                        if lim[0] or r[21] & 0x100 and pc == r[26] & 0xFFFFFF and npc == pc + 1:
+                            rc = (r[27] - 1) & 0xFFFFFFFF
+                            r[27] = rc
+                            if rc < 0x80000000:
+                                npc = r[25] & 0xFFFFFF
+                            else:
+                                r[21] &= ~0x100
+                                re_ = re1 = -5
+                        if not lim[0]:
+                            limit = lim[0] = self._resume(limit, cyc)
+                            re_, re1 = self._block_end()
+                    pc = npc
+                    continue
+                while cyc < lim[0]:
+                    try:
+                        h, c = hc[pc]
+                    except KeyError:
+                        h, c = compile_(pc)
+                    sched.now = cyc
+                    npc = h()
+                    cyc += c
+                    n += 1
+                    if prof is not None:
+                        prof[pc] = prof.get(pc, 0) + c
+                    if npc != pc + 1:
+                        # a control transfer (not an RPTB end: that goes on at pc + 1 first)
+                        brl[pc] = npc
+                        if not lim[0]:
+                            limit = lim[0] = self._resume(limit, cyc)
+                            re_, re1 = self._block_end()
+                        pc = npc
+                        break
+                    if pc == re_ or not lim[0]:
+                        # the block end, as below (npc is pc + 1 here)
+                        back = False
+                        if lim[0] or r[21] & 0x100 and pc == r[26] & 0xFFFFFF:
+                            rc = (r[27] - 1) & 0xFFFFFFFF
+                            r[27] = rc
+                            if rc < 0x80000000:
+                                npc = r[25] & 0xFFFFFF
+                                back = True
+                            else:
+                                r[21] &= ~0x100
+                                re_ = re1 = -5
+                        if not lim[0]:
+                            limit = lim[0] = self._resume(limit, cyc)
+                            re_, re1 = self._block_end()
+                        pc = npc
+                        if back:
+                            break       # (the block went back: a trace may start there)
+                        continue
+                    pc = npc
             while blocks is None and cyc < lim[0]:
                 # without superblocks: the loop below without their tests
                 try:
@@ -810,7 +898,7 @@ class CPU:
                         limit = lim[0] = self._resume(limit, cyc)
                         re_, re1 = self._block_end()
                 pc = npc
-            while cyc < lim[0]:
+            while not tracing and cyc < lim[0]:
                 res = None
                 if blocks is not None:
                     b = block_at(blocks, pc, re_, False, prof)
@@ -957,6 +1045,10 @@ class CPU:
             use_steady else None
         block_at = self._block_at
         brl = self._brl
+        if tracing and prof is not None and prof is not self._trace_prof:
+            # traces add to the profile dict they were built with (take_profile made a new one)
+            self._trace_prof = prof
+            blocks.clear()
         ones = itertools.repeat(1)
         inner = lazy and (blocks is None or tracing)
         # (use_steady: notes off)
@@ -2043,7 +2135,15 @@ class CPU:
                     if (x[3] and not trace) or (base > 1 and not x[3]):
                         end = True
                     if mem:
-                        body = _inline_internal(body, ds, es)
+                        if trace:
+                            nb = _inline_internal_trace(body, ds, es, s)
+                            if nb is not body:
+                                # sched.now is set where a device may be reached
+                                body = nb
+                                if not special:
+                                    touches &= ~1
+                        else:
+                            body = _inline_internal(body, ds, es)
                     info = (wt, base, x[3], ds, es, ee, e[3])
                 else:
                     cost = e[1]
@@ -2060,12 +2160,12 @@ class CPU:
             self.pc_of_current_instruction = saved_pc
         if len(items) < (TRACE_MIN_INSTRUCTIONS if trace else BLOCK_MIN_INSTRUCTIONS):
             return None
-        return self._block_compile(items, timed, prof is not None, prechecks, trace)
-
-    def _block_compile(self, items, timed: bool, withprof: bool, prechecks, trace=False):
-        """The superblock's function and prefix table (see _block)."""
         if trace:
-            return self._trace_compile(items, timed, withprof, prechecks)
+            return self._trace_compile(items, timed, prof, prechecks)
+        return self._block_compile(items, timed, prof is not None, prechecks)
+
+    def _block_compile(self, items, timed: bool, withprof: bool, prechecks):
+        """The superblock's function and prefix table (see _block)."""
         L = len(items)
         out = ["def make(_model, _WT, _sched, _H, _chk, _cpu, _irp, _iwp):"]
         if timed:
@@ -2118,25 +2218,33 @@ class CPU:
         return (fn, frozenset(it[0] for it in items[:-1]), items[-1][0], pre,
                 tuple(it[0] for it in items), tuple(it[1] for it in items), tuple(lines))
 
-    def _trace_compile(self, items, timed: bool, withprof: bool, prechecks):
+    def _trace_compile(self, items, timed: bool, prof, prechecks):
         """A trace's function and prefix table (TRACES; the superblock's, see _block): before
         each instruction the loop's own test (its start before the limit, which a call for
         attention sets to 0: `_L` is read again after each instruction that may call); after a
         branch whose next PC is not the one the trace follows, a guarded exit with that
         instruction done (its placement does not depend on its way: untaken branches flush too,
         see _block_build); an instruction that may write ST exits before its placement when the
-        cache came on (the loop's steady path would not place it either)."""
+        cache came on (the loop's steady path would not place it either).  The profile: its
+        counts are added in place where the PC is a key of the loop's profile already (the same
+        dict, `_PF`: the key order cannot change), else as the loop adds them."""
         L = len(items)
-        out = ["def make(_model, _WT, _sched, _H, _chk, _cpu, _irp, _iwp, _brl, _cache):"]
+        withprof = prof is not None
+        out = ["def make(_model, _WT, _sched, _H, _chk, _cpu, _irp, _iwp, _brl, _cache, _PF):"]
         if timed:
             out.append(" def blk(_c0, _lim, _ready, _busy, _acc, _pf):")
         else:
             out.append(" def blk(_c0, _lim, _pf):")
         ind = "  "
+        tests = []
         if timed:
-            tests = ["_model._wtab is not _WT"]
+            tests.append("_model._wtab is not _WT")
+        if withprof:
+            tests.append("_pf is not _PF")
+        if timed:
             for u, ds in prechecks:
                 tests.append(f"_ready[{u}] > _c0 + {ds}")
+        if tests:
             out.append(ind + "if " + " or ".join(tests) + ":")
             out.append(ind + " return None")
         out.append(ind + "_L = _lim[0] - _c0")
@@ -2171,7 +2279,10 @@ class CPU:
                 out.append(ind + "if _cache.enabled:")
                 out.append(ind + f" return {k}, {npc}, True")
             if withprof:
-                out.append(ind + f"_pf[{a}] = _pf.get({a}, 0) + {cost}")
+                if a in prof:
+                    out.append(ind + f"_pf[{a}] += {cost}")
+                else:
+                    out.append(ind + f"_pf[{a}] = _pf.get({a}, 0) + {cost}")
             if last:
                 out.append(ind + f"return {L}, {npc}, False")
                 break
@@ -2189,7 +2300,7 @@ class CPU:
         model = self._timing
         fn = loc["make"](model, model._wtab if timed else None, self.sched, tuple(handlers),
                          self._blk_check, self, self._irp, self._iwp, self._brl,
-                         model.cache if timed else None)
+                         model.cache if timed else None, prof)
         return (fn, frozenset(it[0] for it in items[:-1]), items[-1][0], pre,
                 tuple(it[0] for it in items), tuple(it[1] for it in items), tuple(lines))
 
@@ -2406,6 +2517,57 @@ def _inline_internal(body: list, ds: int, es: int) -> list:
             "else:",
             f"    p[{a} & 1023] = {v}",
             f"    if {a} in hc: del hc[{a}]"))
+    new, k1 = _RD_SITE.subn(rd, text)
+    new, k2 = _WR_SITE.subn(wr, new)
+    return new.split("\n") if k1 + k2 == 1 else body
+
+
+def _inline_internal_trace(body: list, ds: int, es: int, st: int) -> list:
+    """_inline_internal for a trace (TRACES): the same, internal RAM looked for first (the
+    pages of _irp/_iwp and of rp/wp are apart: timed, rp/wp hold ideal memory only), and
+    sched.now set (to the instruction's start `st`) only where rd/wr may reach a device.  The
+    body itself when it has not exactly one such site."""
+    text = "\n".join(body)
+    if text.count("rd(") + text.count("wr(") != 1:
+        return body
+
+    def slot(pc, at, a, kind):
+        return (f"    _cpu.pc_of_current_instruction = {pc}",
+                f"    _b = _busy[q[1]]; _n = _b.get({at}, 0)",
+                f"    if _n < q[3]: _b[{at}] = _n + 1",
+                f"    else: _acc.append(({a}, {kind!r}) + q[2])")
+
+    def rd(m):
+        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
+        return "\n".join(i + ln for ln in (
+            f"q = _irp[{a} >> 10]",
+            "if q is not None:",
+            *slot(pc, f"_c0 + {ds + 1}", a, READ),
+            f"    {v} = q[0][{a} & 1023]",
+            "else:",
+            f"    p = rp[{a} >> 10]",
+            "    if p is not None:",
+            f"        {v} = p[{a} & 1023]",
+            "    else:",
+            f"        _sched.now = _c0 + {st}",
+            f"        {v} = rd({a}, {pc})"))
+
+    def wr(m):
+        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
+        return "\n".join(i + ln for ln in (
+            f"q = _iwp[{a} >> 10]",
+            "if q is not None:",
+            f"    q[0][{a} & 1023] = ({v}) & 0xFFFFFFFF",
+            f"    if {a} in hc: del hc[{a}]",
+            *slot(pc, f"_c0 + {es}", a, WRITE),
+            "else:",
+            f"    p = wp[{a} >> 10]",
+            "    if p is None:",
+            f"        _sched.now = _c0 + {st}",
+            f"        wr({a}, {v}, {pc})",
+            "    else:",
+            f"        p[{a} & 1023] = {v}",
+            f"        if {a} in hc: del hc[{a}]"))
     new, k1 = _RD_SITE.subn(rd, text)
     new, k2 = _WR_SITE.subn(wr, new)
     return new.split("\n") if k1 + k2 == 1 else body

@@ -410,13 +410,13 @@ new:    addi 1000, r4
 """
 
 
-def _guards(on: bool):
+def _guards(on: bool, timing: bool = True):
     from emulator.asm import assemble
     from emulator.run import bare_reset, build_bare, load_into
     res = assemble(GUARDS, "<traces>")
     assert not res.errors, res.errors
     sym = {k: v.value for k, v in res.image.symbols.items()}
-    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=1, core="python")
+    bus, sched, cpu = build_bare(timing=timing, external=True, wait_states=1, core="python")
     load_into(bus, res.image)
     bare_reset(cpu)
     cpu.traces = on
@@ -428,7 +428,8 @@ def _guards(on: bool):
     return cpu, sym
 
 
-def test_trace_guards_exit_both_ways_and_follow_stored_code():
+@pytest.mark.parametrize("timing", [True, False])
+def test_trace_guards_exit_both_ways_and_follow_stored_code(timing):
     """A branch that goes one way and then the other inside traces, and a store into a later
     instruction of the same trace: the same registers, cycles, model state and profile with
     traces and without, and the hand values: 41 passes (DB from AR1 = 40), 21 odd R0 (R1 +=
@@ -436,9 +437,10 @@ def test_trace_guards_exit_both_ways_and_follow_stored_code():
     1000 (the first even pass stores it before it runs) 40 times."""
     ends = []
     for on in (True, False):
-        cpu, sym = _guards(on)
+        cpu, sym = _guards(on, timing)
         reason = cpu.run(100_000)
-        ends.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu), cpu))
+        ends.append((reason, _state(cpu), _model_state(cpu) if timing else None,
+                     _profile_items(cpu), cpu))
     assert ends[0][:4] == ends[1][:4]
     cpu = ends[0][4]
     assert ends[0][0] == "idle"
@@ -446,3 +448,22 @@ def test_trace_guards_exit_both_ways_and_follow_stored_code():
     assert cpu.r[0] & m == 41 and cpu.r[1] & m == 210 and cpu.r[2] & m == 2000
     assert cpu.r[6] & m == 41 and cpu.r[4] & m == 7 + 40 * 1000
     assert cpu.block_instructions > 0 and cpu.trace_guard_exits > 0
+
+
+def test_untimed_traces_same_both_ways():
+    """Traces in the untimed loop: the firmware on the board (0.4 s in 20 ms steps), PROGRAM run
+    whole and in runs of 5 cycles, and GUARDS: the same with traces and without."""
+    ends = []
+    for on in (True, False):
+        board = firmware_board("python", False)
+        board.cpu.traces = on
+        ends.append((board, run_in_steps(board, 0.4, 0.02, _state)))
+    (on, s_on), (off, s_off) = ends
+    assert s_on == s_off
+    assert_same_end(on, off, 0.4, profile=_profile_items)
+    assert on.cpu.block_instructions > 0.3 * on.cpu.instructions
+    for chunk in (None, 5):
+        on, r_on, s_on = _program(True, False, 0, chunk, "traces")
+        off, r_off, s_off = _program(False, False, 0, chunk, "traces")
+        _same_program_ends(on, off, r_on, r_off, s_on, s_off)
+        assert on.block_instructions > 0

@@ -1066,9 +1066,10 @@ class CPU:
         canon = self.canonical_loop
         try:
             while cyc < lim[0]:
-                pnpc = -1               # -2: the entry is fetched; >= 0: its handler ran, npc
-                done = False
-                if tracing:
+                pnpc = -1       # -2: the entry is fetched; -3: done; >= 0: its handler ran, npc
+                if blocks is None:
+                    pass
+                elif tracing:
                     # a trace (TRACES): as a superblock below, but the steady path's lazy state
                     # goes on through it (its fetches' bus cycles join the pending ones)
                     if steady and not cache.enabled:
@@ -1150,8 +1151,8 @@ class CPU:
                                     pnpc = npc
                                 else:
                                     pc = b[4][j - 1]
-                                    done = True
-                elif blocks is not None and steady and not cache.enabled:
+                                    pnpc = -3
+                elif steady and not cache.enabled:
                     # a superblock (SUPERBLOCKS, _block): its instructions in the steady shape
                     # are placed by its prefix table, as the steady path below would one by one
                     b = block_at(blocks, pc, re_, True, prof, tracing)
@@ -1211,8 +1212,8 @@ class CPU:
                                 pnpc = npc
                             else:
                                 pc = b[4][j - 1]
-                                done = True
-                if pnpc == -1 and not done and inner and steady and not cache.enabled:
+                                pnpc = -3
+                if inner and steady and pnpc == -1 and not cache.enabled:
                     # the steady path's own loop (LAZY_STEADY): the steady path below, for one
                     # instruction after another while the shape holds; an instruction it may not
                     # place goes on below (its handler run, pnpc its next PC), as does one whose
@@ -1228,7 +1229,8 @@ class CPU:
                         ext.update(fromkeys(range(lz, ld), 1))
                         lz = cyc - 2
                     n0 = s_n
-                    while cyc < lim[0]:
+                    lim0 = lim[0]       # lim[0] (set again below where it changes), or 0: stop
+                    while cyc < lim0:
                         try:
                             h, c, u, w, slow, x, rdy, base, fl = hc[pc]
                         except KeyError:
@@ -1276,6 +1278,8 @@ class CPU:
                         if fl:
                             if tracing:
                                 brl[pc] = npc
+                                if blocks.get(npc, 0) is not None:
+                                    lim0 = 0    # (a trace may start at a branch's next PC)
                             if npc != pc + 1 or untaken_flushes:
                                 lee = ds + 1 + base
                                 model._fetch_after = lee - FLUSH_REFILL
@@ -1330,17 +1334,16 @@ class CPU:
                                     r[21] &= ~0x100
                                     re_ = re1 = -5
                             if not lim[0]:
-                                limit = lim[0] = self._resume(limit, cyc)
+                                limit = lim[0] = lim0 = self._resume(limit, cyc)
                                 re_, re1 = self._block_end()
                         pc = npc
-                        if not steady or fl and tracing and blocks.get(pc, 0) is not None:
-                            # (traces: a trace may start at a branch's next PC)
+                        if not steady:
                             break
                     if fresh and s_n == n0:
                         lz = -1                 # none placed: nothing pending
                     if pnpc == -1:
                         continue
-                if canon and pnpc == -1 and not done and fast:
+                if fast and pnpc == -1 and canon:
                     # the canonical path's own loop (CANONICAL_LOOP): the fast branch below, for
                     # one instruction after another while the pipeline stays canonical; one it
                     # may not take (a slow fetch, a register stall) goes on below (pnpc -2)
@@ -1401,7 +1404,7 @@ class CPU:
                             break
                     if pnpc == -1:
                         continue
-                if not done:
+                if pnpc != -3:
                     if pnpc == -1:
                         try:
                             h, c, u, w, slow, x, rdy, base, fl = hc[pc]

@@ -177,12 +177,6 @@ INLINE_TIMED_RAM = False
 #: at once (CPU._resume; the instance's resume_after_attention).  Not a hardware fact: the same
 #: run without the way out and in (off: the loop ends; tests/emulator/test_timing_steady.py)
 RESUME_AFTER_ATTENTION = True
-#: the timed loop's canonical path (an instruction with ideal fetch and data charged at its base
-#: cycles while the model's pipeline is canonical) runs in a loop of its own while the pipeline
-#: stays canonical.  Not a hardware fact: the same run with less work (the instance's
-#: canonical_loop; off: each instruction through the whole timed loop;
-#: tests/emulator/test_superblocks.py runs programs both ways)
-CANONICAL_LOOP = True
 #: superblocks (CPU._block): a straight-line run of instructions compiled into one function from
 #: the handlers' source, its bookkeeping (cycles, instruction count, the timed loop's steady-path
 #: placement, profile) summed.  Not a hardware fact: the same run with less work (the instance's
@@ -345,8 +339,6 @@ class CPU:
         self.place_fetch_only = PLACE_FETCH_ONLY
         self._inline_ram = INLINE_TIMED_RAM
         self.resume_after_attention = RESUME_AFTER_ATTENTION
-        self.canonical_loop = CANONICAL_LOOP
-        self.canonical_runs = 0           # times the canonical path's loop ran (tests)
         self._fast_mode = False           # the timed loop charges the current instruction itself
         self._placed: list = []           # its internal slots taken directly (see _place)
         self._placed_at = None
@@ -1063,7 +1055,6 @@ class CPU:
         fetch_only = self.place_fetch_only and use_steady
         place_fetch = model.place_fetch
         prune_mask = PRUNE_EVERY - 1
-        canon = self.canonical_loop
         try:
             while cyc < lim[0]:
                 pnpc = -1       # -2: the entry is fetched; -3: done; >= 0: its handler ran, npc
@@ -1341,67 +1332,6 @@ class CPU:
                             break
                     if fresh and s_n == n0:
                         lz = -1                 # none placed: nothing pending
-                    if pnpc == -1:
-                        continue
-                if fast and pnpc == -1 and canon:
-                    # the canonical path's own loop (CANONICAL_LOOP): the fast branch below, for
-                    # one instruction after another while the pipeline stays canonical; one it
-                    # may not take (a slow fetch, a register stall) goes on below (pnpc -2)
-                    self.canonical_runs += 1
-                    while cyc < lim[0]:
-                        try:
-                            h, c, u, w, slow, x, rdy, base, fl = hc[pc]
-                        except KeyError:
-                            h, c, u, w, slow, x, rdy, base, fl = compile_(pc)
-                        if slow or u and ready[u] >= cyc:
-                            pnpc = -2
-                            break
-                        sched.now = cyc
-                        if lz >= 0:
-                            ext.update(fromkeys(range(lz, ld), 1))
-                            model._ext_hw = ld - 1
-                            model._d_prev = ld
-                            model._r_prev = ld + 1
-                            model._e_prev = ld + 2
-                            model._ee = lee
-                            lz = -1
-                        npc = h()
-                        if acc:
-                            # an access the model must time (external, or a full internal slot)
-                            model.sync(cyc)
-                            c = cost(x[0], pc, acc, npc != pc + 1)[0]
-                            acc.clear()
-                            fast = self._fast_mode = model.canonical()
-                            steady = False          # asked again after the next cost()
-                            n_other += 1
-                        else:
-                            if w:
-                                for m in w:
-                                    ready[m] = cyc + c + 1
-                            if c > 1:
-                                n_flush += 1
-                            n_fast += 1
-                            c_fast += c
-                        cyc += c
-                        if prof is not None:
-                            prof[pc] = prof.get(pc, 0) + c
-                        if npc == re1 and pc == re_ or not lim[0]:
-                            # the block end, as below
-                            if lim[0] or r[21] & 0x100 and pc == r[26] & 0xFFFFFF and \
-                                    npc == pc + 1:
-                                rc = (r[27] - 1) & 0xFFFFFFFF
-                                r[27] = rc
-                                if rc < 0x80000000:
-                                    npc = r[25] & 0xFFFFFF
-                                else:
-                                    r[21] &= ~0x100
-                                    re_ = re1 = -5
-                            if not lim[0]:
-                                limit = lim[0] = self._resume(limit, cyc)
-                                re_, re1 = self._block_end()
-                        pc = npc
-                        if not fast:
-                            break
                     if pnpc == -1:
                         continue
                 if pnpc != -3:

@@ -250,7 +250,7 @@ def test_snapshot_restore_with_superblocks():
 #: PLACE_FETCH_ONLY (TimingModel.place_fetch) and QUIET_REGISTER_WRITES (fewer calls for
 #: attention)
 TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only", "quiet_wreg",
-                  "model.sorted_prune", "model.ext_full_run", "traces", "canonical_loop")
+                  "model.sorted_prune", "model.ext_full_run", "traces")
 
 
 def _switch(cpu, switch: str, on: bool) -> None:
@@ -284,8 +284,6 @@ def _ran(cpu, switch: str) -> bool:
         return True                 # (the board test counts the calls for attention)
     if switch == "traces":
         return cpu.block_instructions > 0
-    if switch == "canonical_loop":
-        return True                 # (the kernels' test counts the fast branch's instructions)
     return _inlined(cpu)
 
 
@@ -369,19 +367,14 @@ def test_timed_switches_on_random_streams(switch, timing):
 @pytest.mark.parametrize("waits", [0, 2])
 def test_timed_switches_on_bench_kernels(switch, kind, waits):
     out = []
-    runs = []
     for on in (True, False):
         cpu = bench.kernel(kind, 300, True, waits, "python")
         _switch(cpu, switch, on)
         cpu.enable_budget_log()
         reason = cpu.run(2_000_000)
         out.append((reason, _state(cpu), _model_state(cpu), _profile_items(cpu)))
-        runs.append(cpu.canonical_runs)
     assert out[0] == out[1]
     assert out[0][0] == "idle"
-    if switch == "canonical_loop" and not waits:
-        # from ideal memory the loop runs (from external memory the fetches are slow)
-        assert runs[0] > 100 and runs[1] == 0
 
 
 def test_quiet_register_writes_untimed_board():

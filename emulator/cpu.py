@@ -203,8 +203,15 @@ BLOCK_HOT = 64
 #: instruction), with the timed loop's steady-path placement summed over the whole trace (the
 #: fetch gaps after flushing instructions included).  A trace is built at a branch target the
 #: timed loop's steady path has reached TRACE_HOT times; between traces that loop runs as
-#: without them.  Not a hardware fact: the same run with less work (off: one instruction at a
-#: time; tests/emulator/test_superblocks.py runs programs both ways and compares everything)
+#: without them (the untimed loop: at a control transfer's next PC).  Not a hardware fact: the
+#: same run with less work (off: one instruction at a time; tests/emulator/test_superblocks.py
+#: runs programs both ways and compares everything).  Off by default: on the board's firmware
+#: they end at its device accesses and external constant reads (the steady shape ends there)
+#: and at branches that go both ways, average 8.8 instructions (63 % of the instructions run in
+#: them) and cut the timed run from 361 to 285 bytecodes an instruction, but save no time that
+#: can be measured (1 s to 4 s of the robot trace, process time, the two alternating in one
+#: process at load 4: timed 1.23x against 1.20x real time, untimed 2.61x against 2.94x), and
+#: compiling them costs about 0.46 s in the first emulated second (timed; 0.23 s untimed)
 TRACES = False
 #: instructions at most in one trace (our choice)
 TRACE_MAX_INSTRUCTIONS = 64

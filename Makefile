@@ -4,9 +4,10 @@ PY      ?= python3.11
 VENV    := .venv
 PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
-# make bench: emulated seconds of the default trace per real-time-factor run, and the run count
-# (the Python core's board runs are shorter: it is the slow reference); the long trace's folder
-BENCH_SECONDS ?= 20
+# make bench: emulated seconds of the default trace per real-time-factor run (empty: the whole
+# trace, the default run's length), and the run count (the Python core's board runs are shorter:
+# it is the slow reference); the long trace's folder
+BENCH_SECONDS ?=
 BENCH_RUNS    ?= 3
 BENCH_PY_SECONDS ?= 3
 # the static trace's emulated seconds on the Python core (the compiled one runs all 600)
@@ -41,8 +42,8 @@ bench: $(STAMP) $(BENCH_DIR)/static600.csv.gz
 	  if [ $$core = c ]; then s=$(BENCH_SECONDS); r=$(BENCH_RUNS); st=600; \
 	  else s=$(BENCH_PY_SECONDS); r=1; st=$(BENCH_PY_STATIC_SECONDS); fi; \
 	  $(PYTHON) -m emulator bench --core $$core || exit 1; \
-	  $(PYTHON) -m emulator run --core $$core --bench $$r --seconds $$s || exit 1; \
-	  $(PYTHON) -m emulator run --core $$core --bench $$r --seconds $$s --no-timing || exit 1; \
+	  $(PYTHON) -m emulator run --core $$core --bench $$r $${s:+--seconds $$s} || exit 1; \
+	  $(PYTHON) -m emulator run --core $$core --bench $$r $${s:+--seconds $$s} --no-timing || exit 1; \
 	  $(PYTHON) -m emulator run --core $$core --bench 1 --seconds $$st \
 	    --trace $(BENCH_DIR)/static600.csv.gz || exit 1; \
 	done

@@ -25,6 +25,9 @@ enum { EV_RX_CHECK = EV_DEVICE_BASE, EV_RX_FINISH, EV_RX_MARK, EV_US_TRANSFER, E
 
 #define MAXDEV 16
 
+/* the levels are bits in a word here (frame_shape, line_levels_at) */
+_Static_assert(MARK == 1 && SPACE == 0, "serialline.py's MARK and SPACE are 1 and 0");
+
 /* ---- step functions (serialline.py _step / _at) ------------------------------------------ */
 typedef struct { int64_t *t; uint8_t *v; int n, cap; } Steps;
 
@@ -42,14 +45,32 @@ static void steps_step(Steps *s, int64_t t, uint8_t level) {
     if (!s->n || s->v[s->n - 1] != level) steps_push(s, t, level);
 }
 
-static int bisect_right(const Steps *s, int64_t t) {
-    int lo = 0, hi = s->n;
+/* Python's bisect over a waveform's (strictly increasing) step times.  The receivers prune the
+ * history to the step at their horizon, so most waveforms hold a handful of steps: up to
+ * STEPS_SCAN of them a scan gives the same index in fewer instructions (bisect_right is asked
+ * about times near the horizon, the first steps; bisect_left about the end, where a character or
+ * a break is planned) */
+#define STEPS_SCAN 16
+
+static inline int bisect_right(const Steps *s, int64_t t) {
+    int n = s->n;
+    if (n <= STEPS_SCAN) {
+        int i = 0;
+        while (i < n && s->t[i] <= t) i++;
+        return i;
+    }
+    int lo = 0, hi = n;
     while (lo < hi) { int mid = (lo + hi) / 2; if (t < s->t[mid]) hi = mid; else lo = mid + 1; }
     return lo;
 }
 
-static int bisect_left(const Steps *s, int64_t t) {
-    int lo = 0, hi = s->n;
+static inline int bisect_left(const Steps *s, int64_t t) {
+    int n = s->n;
+    if (n <= STEPS_SCAN) {
+        while (n > 0 && s->t[n - 1] >= t) n--;
+        return n;
+    }
+    int lo = 0, hi = n;
     while (lo < hi) { int mid = (lo + hi) / 2; if (s->t[mid] < t) lo = mid + 1; else hi = mid; }
     return lo;
 }
@@ -62,9 +83,14 @@ static inline uint8_t steps_at(const Steps *s, int64_t t) {
 static void steps_prune(Steps *s, int64_t t) {
     int i = bisect_right(s, t) - 1;
     if (i > 0) {
-        memmove(s->t, s->t + i, (size_t)(s->n - i) * sizeof(int64_t));
-        memmove(s->v, s->v + i, (size_t)(s->n - i));
-        s->n -= i;
+        int n = s->n - i;
+        if (n <= STEPS_SCAN) {                   /* the usual few: no library call */
+            for (int k = 0; k < n; k++) { s->t[k] = s->t[k + i]; s->v[k] = s->v[k + i]; }
+        } else {
+            memmove(s->t, s->t + i, (size_t)n * sizeof(int64_t));
+            memmove(s->v, s->v + i, (size_t)n);
+        }
+        s->n = n;
     }
 }
 
@@ -305,24 +331,36 @@ static uint8_t line_level_at(const Line *l, int64_t t) {
     return steps_at(&l->d, t);
 }
 
-/* line_level_at at each of n increasing times ts: one bisection per waveform, then a walk
- * (the index of the last step at or before t only moves forward as t grows) */
+/* line_level_at at each of n increasing times ts (n <= 16), as bits: bit k is the level at
+ * ts[k].  One bisection per waveform, then a walk (the index of the last step at or before t
+ * only moves forward as t grows) */
 static inline int steps_walk(const Steps *s, int i, int64_t t) {
     while (i < s->n && s->t[i] <= t) i++;
     return i;
 }
 
-static void line_levels_at(const Line *l, const int64_t *ts, int n, uint8_t *lv) {
+static uint32_t line_levels_at(const Line *l, const int64_t *ts, int n) {
     const Steps *bt = &l->b, *d = &l->d;
-    int j = bt->n == 1 ? 1 : bisect_right(bt, ts[0]);
+    uint32_t w = 0;
+    if (bt->n == 1) {                            /* the break override is one level throughout */
+        if (bt->v[0]) return 0;                  /* SPACE at every time */
+        int i = bisect_right(d, ts[0]);
+        for (int k = 0; k < n; k++) {
+            i = steps_walk(d, i, ts[k]);
+            w |= (uint32_t)d->v[i - 1 < 0 ? 0 : i - 1] << k;
+        }
+        return w;
+    }
+    int j = bisect_right(bt, ts[0]);
     int i = bisect_right(d, ts[0]);
     for (int k = 0; k < n; k++) {
         int64_t t = ts[k];
-        if (bt->n != 1) j = steps_walk(bt, j, t);
-        if (bt->v[j - 1 < 0 ? 0 : j - 1]) { lv[k] = SPACE; continue; }
+        j = steps_walk(bt, j, t);
+        if (bt->v[j - 1 < 0 ? 0 : j - 1]) continue;          /* SPACE */
         i = steps_walk(d, i, t);
-        lv[k] = d->v[i - 1 < 0 ? 0 : i - 1];
+        w |= (uint32_t)d->v[i - 1 < 0 ? 0 : i - 1] << k;
     }
+    return w;
 }
 
 /* earliest time >= t_from at which the line is at `want`; 0 when it never is */
@@ -390,16 +428,22 @@ static int parity_bit(uint32_t value, int bits, int parity) {   /* PARITY_ODD or
 }
 
 static void frame_shape(uint32_t value, int bits, int parity, Shape *s) {
-    uint8_t levels[16]; int nl = 0;
-    levels[nl++] = SPACE;
-    for (int i = 0; i < bits; i++) levels[nl++] = (value >> i) & 1;
-    if (parity) levels[nl++] = (uint8_t)parity_bit(value, bits, parity);
-    levels[nl++] = MARK;
+    /* the levels as bits of w: bit k is the level of cell k (start SPACE, the data bits LSB
+     * first, the parity bit, the stop MARK); a change is a bit that differs from the one below */
+    int nl = bits + 2 + (parity != 0);
+    uint32_t w = (value & ((1u << bits) - 1)) << 1;
+    if (parity) w |= (uint32_t)parity_bit(value, bits, parity) << (bits + 1);
+    w |= 1u << (nl - 1);                         /* MARK == 1, SPACE == 0 (gen_devices.h) */
+    uint32_t ch = (w ^ (w << 1)) & ((1u << nl) - 2u);
     s->n = nl - 1;
-    s->nch = 0;
-    s->k[s->nch] = 0; s->lv[s->nch++] = SPACE;
-    for (int k = 1; k < nl; k++)
-        if (levels[k] != s->lv[s->nch - 1]) { s->k[s->nch] = k; s->lv[s->nch++] = levels[k]; }
+    s->k[0] = 0; s->lv[0] = SPACE;
+    int c = 1;
+    while (ch) {
+        int k = __builtin_ctz(ch);
+        s->k[c] = k; s->lv[c++] = (uint8_t)((w >> k) & 1);
+        ch &= ch - 1;
+    }
+    s->nch = c;
 }
 
 static int64_t line_drive_frame_at(Machine *m, int li, int64_t t0, const Shape *sh, int64_t cell,
@@ -513,18 +557,15 @@ static void rx_finish(Machine *m, int r) {
     Receiver *x = &B->rx[r];
     x->ev = -1;
     const Line *l = &B->lines[x->line];
-    uint8_t lv[16];
-    int n = x->nsamples, any = 0;
-    line_levels_at(l, x->samples, n, lv);
-    for (int k = 0; k < n; k++) any |= lv[k];
+    int n = x->nsamples;
+    uint32_t lv = line_levels_at(l, x->samples, n);    /* bit k: the level at sample k */
     int bits = x->frame_bits, parity = x->frame_parity;
-    uint32_t value = 0;
-    for (int i = 0; i < bits; i++) value |= (uint32_t)lv[1 + i] << i;
+    uint32_t value = (lv >> 1) & ((1u << bits) - 1);
     int pe = 0;
-    if (parity) pe = lv[1 + bits] != parity_bit(value, bits, parity);
+    if (parity) pe = (int)((lv >> (1 + bits)) & 1) != parity_bit(value, bits, parity);
     int64_t stop = x->samples[n - 1];
-    int all_space = !any;
-    int fe = lv[n - 1] == SPACE;
+    int all_space = lv == 0;                     /* SPACE == 0 */
+    int fe = !((lv >> (n - 1)) & 1);
     if (all_space && !x->in_break) {
         x->in_break = 1;
         x->break_from = stop;
@@ -595,26 +636,27 @@ static void host_on_char(Machine *m, int hi, int64_t stop, uint32_t value, int p
 
 /* ---- the 8251A (usart8251.py Usart8251) ----------------------------------------------------- */
 
-static void us_levels(const Usart *u, uint8_t lv[4]) {
+/* the four outputs as bits (bit i: txrdy, rxrdy, txempty, syndet, the order of line_ids) */
+static inline uint32_t us_levels(const Usart *u) {
     uint32_t st = u->st, cmd = u->cmd;
-    lv[0] = (st & ST_TXRDY) && (cmd & CMD_TXEN) && u->cts_asserted;
-    lv[1] = (st & ST_RXRDY) && (cmd & CMD_RXE);
-    lv[2] = (st & ST_TXEMPTY) != 0;
-    lv[3] = (st & ST_SYNDET) != 0;
+    return (uint32_t)((st & ST_TXRDY) && (cmd & CMD_TXEN) && u->cts_asserted)
+         | (uint32_t)((st & ST_RXRDY) && (cmd & CMD_RXE)) << 1
+         | (uint32_t)((st & ST_TXEMPTY) != 0) << 2
+         | (uint32_t)((st & ST_SYNDET) != 0) << 3;
 }
 
 static void us_update_pins(Machine *m, int k) {
     Usart *u = &B->us[k];
-    uint8_t lv[4];
-    us_levels(u, lv);
-    if (u->pins_valid && !memcmp(lv, u->pins, 4)) return;
+    uint32_t lv = us_levels(u);
+    uint32_t old = (uint32_t)u->pins[0] | (uint32_t)u->pins[1] << 1 | (uint32_t)u->pins[2] << 2
+                 | (uint32_t)u->pins[3] << 3;
     int was = u->pins_valid;
-    uint8_t old[4];
-    memcpy(old, u->pins, 4);
-    memcpy(u->pins, lv, 4);
+    if (was && lv == old) return;
+    for (int i = 0; i < 4; i++) u->pins[i] = (uint8_t)((lv >> i) & 1);
     u->pins_valid = 1;
+    uint32_t ch = was ? lv ^ old : 0xF;
     for (int i = 0; i < 4; i++)
-        if (!was || old[i] != lv[i]) set_line(m, B->us[k].line_ids[i], lv[i]);
+        if ((ch >> i) & 1) set_line(m, B->us[k].line_ids[i], (lv >> i) & 1);
 }
 
 static inline int64_t us_now(Machine *m) { return m->s.now * B->tpc; }
@@ -874,7 +916,17 @@ static double sampler_at(Sampler *s, double ts) {
         if (ts > t1 && i + 2 < s->n && ts <= s->t[i + 2]) {
             i += 1;
         } else {
-            int64_t lo = 0, hi = s->n;       /* bisect_right(t, ts) - 1 */
+            /* bisect_right(t, ts) - 1.  t is strictly increasing (traces/format.py checks), so
+             * forward of t[i] the bisection may start from i: a gallop to a bracket, then the
+             * bisection inside it (the A/D conversions step a few samples at a time) */
+            int64_t lo = 0, hi = s->n;
+            if (ts >= t0) {
+                int64_t step = 2;
+                lo = i + 1;                      /* t[lo] <= ts (ts > t1) */
+                while (lo + step < s->n && s->t[lo + step] <= ts) { lo += step; step *= 2; }
+                lo += 1;                         /* the answer's bisect_right is >= lo */
+                hi = lo - 1 + step < s->n ? lo - 1 + step : s->n;
+            }
             while (lo < hi) { int64_t mid = (lo + hi) / 2; if (ts < s->t[mid]) hi = mid; else lo = mid + 1; }
             i = lo - 1;
             if (i >= s->n - 1) i = s->n - 2;
@@ -1026,11 +1078,7 @@ static int signal_of(Machine *m, int sig, int dev) {
     case SIG_ADC_BUSY: return B->adc[dev].busy;
     case SIG_ADC_DAV: return B->adc[dev].dav;
     case SIG_ADC_OTR: return B->adc[dev].otr;
-    default: {
-        uint8_t lv[4];
-        us_levels(&B->us[dev], lv);
-        return lv[sig - SIG_US_TXRDY];
-    }
+    default: return (us_levels(&B->us[dev]) >> (sig - SIG_US_TXRDY)) & 1;
     }
 }
 

@@ -401,7 +401,10 @@ static void line_before(Machine *m, int li) {
     for (int k = 0; k < l->nb; k++) host_catch_up(m, l->before[k]);
 }
 
-static void line_prune(Line *l, int64_t t) { steps_prune(&l->d, t); steps_prune(&l->b, t); }
+static void line_prune(Line *l, int64_t t) {
+    steps_prune(&l->d, t);
+    if (l->b.n > 1) steps_prune(&l->b, t);      /* one step: nothing before it to drop */
+}
 
 static void line_planned(Machine *m, int li, int64_t t0) {
     Line *l = &B->lines[li];
@@ -485,12 +488,30 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     l->has_horizon = 1; l->horizon = t_from;
     if (!B->probing) line_prune(l, t_from);        /* probing: Python takes the history */
     int64_t t = t_from, t_det;
-    for (;;) {
-        int64_t t_space;
-        if (!line_find_at(l, t, SPACE, &t_space)) { x->waiting = 1; x->waiting_from = t; return; }
-        t_det = x->origin + ceil_div(t_space - x->origin, x->period) * x->period;
-        if (line_level_at(l, t_det) == SPACE) break;
-        t = t_det;
+    if (l->b.n == 1 && !l->b.v[0]) {
+        /* no break on the line: line_find_at and line_level_at on the data waveform alone, its
+         * index walking forward with t (the waveform alternates, so the step after a MARK is a
+         * SPACE) */
+        const Steps *d = &l->d;
+        int i = bisect_right(d, t);
+        for (;;) {
+            int64_t t_space;
+            if (d->v[i ? i - 1 : 0] == SPACE) t_space = t;
+            else if (i < d->n) t_space = d->t[i];
+            else { x->waiting = 1; x->waiting_from = t; return; }
+            t_det = x->origin + ceil_div(t_space - x->origin, x->period) * x->period;
+            i = steps_walk(d, i, t_det);
+            if (d->v[i ? i - 1 : 0] == SPACE) break;
+            t = t_det;
+        }
+    } else {
+        for (;;) {
+            int64_t t_space;
+            if (!line_find_at(l, t, SPACE, &t_space)) { x->waiting = 1; x->waiting_from = t; return; }
+            t_det = x->origin + ceil_div(t_space - x->origin, x->period) * x->period;
+            if (line_level_at(l, t_det) == SPACE) break;
+            t = t_det;
+        }
     }
     int64_t first = t_det + (x->factor > 1 ? (int64_t)(x->factor / 2) * x->period : 0);
     int64_t step = (int64_t)x->factor * x->period;

@@ -22,6 +22,7 @@
 #define PAGE_MASK (PAGE_WORDS - 1)
 #define NUM_PAGES ((ADDRESS_MASK + 1) >> PAGE_BITS)
 #define NEVER (((int64_t)1) << 62)
+#define RCACHE 256                      /* region_at's cache (a power of two) */
 
 /* ---- predecoded instructions ------------------------------------------------------------ */
 typedef struct {
@@ -220,6 +221,8 @@ struct Machine {
     fpu_settings fs;
     /* memory */
     Region *regions; int nregions;
+    uint32_t rcache_key[RCACHE];        /* region_at's answers by address: key address + 1 (0 empty), */
+    int32_t rcache_region[RCACHE];      /* the region's index (-1 none); emptied when a region is mapped */
     uint32_t *pages[NUM_PAGES];
     uint32_t *rpage[NUM_PAGES], *wpage[NUM_PAGES];
     int16_t ptinfo[NUM_PAGES];          /* timing info per page: -2 unknown/mixed, -1 ideal,

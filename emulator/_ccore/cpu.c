@@ -46,15 +46,24 @@ static int64_t m_sched_at(Machine *m, int64_t cycle, int kind, int32_t a, int64_
 
 /* ---- memory ----------------------------------------------------------------------------- */
 static Region *region_at(Machine *m, uint32_t a) {
-    int lo = 0, hi = m->nregions - 1;
+    /* the board's registers share one page (ptinfo_mixed, no rpage): their accesses look their
+     * region up each time, so the answers are cached by address (the slot mixes in the bits
+     * above the low byte so that the registers of one page take different slots) */
+    uint32_t slot = (a ^ (a >> 8)) & (RCACHE - 1);
+    if (m->rcache_key[slot] == a + 1) {
+        int32_t k = m->rcache_region[slot];
+        return k < 0 ? NULL : &m->regions[k];
+    }
+    int lo = 0, hi = m->nregions - 1, found = -1;
     while (lo <= hi) {
         int mid = (lo + hi) / 2;
         Region *r = &m->regions[mid];
         if (a < r->start) hi = mid - 1;
         else if (a > r->end) lo = mid + 1;
-        else return r;
+        else { found = mid; break; }
     }
-    return NULL;
+    m->rcache_key[slot] = a + 1; m->rcache_region[slot] = found;
+    return found < 0 ? NULL : &m->regions[found];
 }
 
 static void refresh_pages(Machine *m, Region *r) {

@@ -198,6 +198,7 @@ static PyObject *PyMachine_map(PyMachine *self, PyObject *args) {
     r->writable = (uint8_t)writable; r->external = (uint8_t)external; r->wait = wait;
     r->device = device; r->index = index; r->lazy = (uint8_t)lazy;
     m->nregions++;
+    memset(m->rcache_key, 0, sizeof m->rcache_key);     /* region_at's cache: the indices moved */
     for (uint32_t p = 0; p < NUM_PAGES; p++) { m->ptinfo[p] = -2; m->ptinfo_mixed[p] = 0; }
     if (kind == RK_PLAIN) {
         if (!lazy)

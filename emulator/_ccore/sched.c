@@ -27,33 +27,40 @@ static inline int ev_less(const Sched *s, int32_t a, int32_t b) {
     return x->cycle < y->cycle || (x->cycle == y->cycle && x->seq < y->seq);
 }
 
+/* the sifts move a hole instead of swapping: the same comparisons and the same heap as the
+ * swapping form (keys are unique: no two events share a sequence number), fewer stores */
 static void heap_push(Sched *s, int32_t id) {
     if (s->nheap == s->heapcap) {
         s->heapcap *= 2;
         s->heap = realloc(s->heap, (size_t)s->heapcap * sizeof(int32_t));
     }
     int i = s->nheap++;
-    s->heap[i] = id;
+    int32_t *h = s->heap;
     while (i > 0) {
         int p = (i - 1) / 2;
-        if (!ev_less(s, s->heap[i], s->heap[p])) break;
-        int32_t t = s->heap[i]; s->heap[i] = s->heap[p]; s->heap[p] = t;
+        if (!ev_less(s, id, h[p])) break;
+        h[i] = h[p];
         i = p;
     }
+    h[i] = id;
 }
 
-static int32_t heap_pop(Sched *s) {
-    int32_t top = s->heap[0];
-    s->heap[0] = s->heap[--s->nheap];
+/* not inlined: in the run loop's sched_next it costs the loop more than the call */
+static __attribute__((noinline)) int32_t heap_pop(Sched *s) {
+    int32_t *h = s->heap;
+    int32_t top = h[0];
+    int n = --s->nheap;
+    int32_t last = h[n];
     int i = 0;
     for (;;) {
-        int l = 2 * i + 1, r = l + 1, m = i;
-        if (l < s->nheap && ev_less(s, s->heap[l], s->heap[m])) m = l;
-        if (r < s->nheap && ev_less(s, s->heap[r], s->heap[m])) m = r;
-        if (m == i) break;
-        int32_t t = s->heap[i]; s->heap[i] = s->heap[m]; s->heap[m] = t;
-        i = m;
+        int c = 2 * i + 1;
+        if (c >= n) break;
+        if (c + 1 < n && ev_less(s, h[c + 1], h[c])) c++;
+        if (!ev_less(s, h[c], last)) break;
+        h[i] = h[c];
+        i = c;
     }
+    if (n) h[i] = last;
     return top;
 }
 

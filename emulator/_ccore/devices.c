@@ -248,6 +248,10 @@ typedef struct {
      * selects, multiplexer settings, conversions; the serial lines keep their whole history */
     int probing;
     struct Probe { int64_t tick; int32_t sig, value; } *probe; int64_t nprobe, capprobe;
+    /* the switch of the receivers' walks on a line without a break (rx_hunt, line_levels_at:
+     * the data waveform alone, one index walking forward) and how often they were taken: on (1,
+     * the default) or off (set_flag "line_walk": the tests' comparison with the general searches) */
+    int line_walk; int64_t line_walk_taken;
 } Board;
 
 /* Probe.sig >> 16 is a PK_* kind (gen_devices.h, from peripherals/cboard.py) */
@@ -339,15 +343,18 @@ static inline int steps_walk(const Steps *s, int i, int64_t t) {
     return i;
 }
 
-static uint32_t line_levels_at(const Line *l, const int64_t *ts, int n) {
+static uint32_t line_levels_at(Board *b, const Line *l, const int64_t *ts, int n) {
     const Steps *bt = &l->b, *d = &l->d;
     uint32_t w = 0;
-    if (bt->n == 1) {                            /* the break override is one level throughout */
+    if (bt->n == 1 && b->line_walk) {            /* the break override is one level throughout */
+        b->line_walk_taken++;
         if (bt->v[0]) return 0;                  /* SPACE at every time */
-        int i = bisect_right(d, ts[0]);
+        int i = bisect_right(d, ts[0]), nd = d->n;
+        uint32_t lvl = d->v[i - 1 < 0 ? 0 : i - 1];
         for (int k = 0; k < n; k++) {
-            i = steps_walk(d, i, ts[k]);
-            w |= (uint32_t)d->v[i - 1 < 0 ? 0 : i - 1] << k;
+            int64_t t = ts[k];
+            while (i < nd && d->t[i] <= t) lvl = d->v[i++];
+            w |= lvl << k;
         }
         return w;
     }
@@ -488,7 +495,8 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     l->has_horizon = 1; l->horizon = t_from;
     if (!B->probing) line_prune(l, t_from);        /* probing: Python takes the history */
     int64_t t = t_from, t_det;
-    if (l->b.n == 1 && !l->b.v[0]) {
+    if (l->b.n == 1 && !l->b.v[0] && B->line_walk) {
+        B->line_walk_taken++;
         /* no break on the line: line_find_at and line_level_at on the data waveform alone, its
          * index walking forward with t (the waveform alternates, so the step after a MARK is a
          * SPACE) */
@@ -579,7 +587,7 @@ static void rx_finish(Machine *m, int r) {
     x->ev = -1;
     const Line *l = &B->lines[x->line];
     int n = x->nsamples;
-    uint32_t lv = line_levels_at(l, x->samples, n);    /* bit k: the level at sample k */
+    uint32_t lv = line_levels_at(B, l, x->samples, n);    /* bit k: the level at sample k */
     int bits = x->frame_bits, parity = x->frame_parity;
     uint32_t value = (lv >> 1) & ((1u << bits) - 1);
     int pe = 0;
@@ -1106,8 +1114,17 @@ static int signal_of(Machine *m, int sig, int dev) {
 static uint32_t status_read(Machine *m, int k) {
     StatusPort *p = &B->status[k];
     uint32_t v = 0;
-    for (int i = 0; i < p->nbits; i++)
-        if (signal_of(m, p->sig[i], p->dev[i])) v |= 1u << p->bits[i];
+    int last_us = -1; uint32_t us_lv = 0;       /* an 8251A's levels, once for its bits */
+    for (int i = 0; i < p->nbits; i++) {
+        int sig = p->sig[i], dev = p->dev[i], on;
+        if (sig >= SIG_US_TXRDY) {
+            if (dev != last_us) { last_us = dev; us_lv = us_levels(&B->us[dev]); }
+            on = (int)((us_lv >> (sig - SIG_US_TXRDY)) & 1);
+        } else {
+            on = signal_of(m, sig, dev) != 0;
+        }
+        v |= (uint32_t)on << p->bits[i];
+    }
     return v | p->fill;
 }
 
@@ -1301,5 +1318,13 @@ static int board_init(Machine *m, int64_t tpc, int64_t ticks_per_s) {
     if (!b) return -1;
     m->board = b;
     b->tpc = tpc; b->ticks_per_s = ticks_per_s; b->clock_hz = m->s.clock_hz;
+    b->line_walk = 1;
+    return 0;
+}
+
+/* the board's switches (PyMachine.set_flag): 1 when `name` is one */
+static int board_set_flag(Machine *m, const char *name, long long v) {
+    if (!m->board) return 0;
+    if (!strcmp(name, "line_walk")) { B->line_walk = v != 0; return 1; }
     return 0;
 }

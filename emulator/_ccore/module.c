@@ -528,6 +528,7 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "steady_place")) m->steady_place = v != 0;
     else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;
     else if (!strcmp(name, "c_predecode_dbcond")) m->c_predecode_dbcond = v != 0;
+    else if (board_set_flag(m, name, v)) {}
     else { PyErr_Format(PyExc_KeyError, "no flag %s", name); return NULL; }
     attention(m);
     Py_RETURN_NONE;
@@ -1030,6 +1031,9 @@ static PyObject *Pb_device_state(PyMachine *self, PyObject *args) {
     }
     if (!strcmp(kind, "led")) return Py_BuildValue("{sI}", "value", B->led[k].value);
     if (!strcmp(kind, "line")) return Py_BuildValue("{si}", "level", B->blevel[k]);
+    if (!strcmp(kind, "switches"))      /* the board's fast paths: on, and how often taken */
+        return Py_BuildValue("{sisL}", "line_walk", B->line_walk,
+                             "line_walk_taken", (long long)B->line_walk_taken);
     PyErr_SetString(PyExc_KeyError, kind);
     return NULL;
 }

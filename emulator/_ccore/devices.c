@@ -160,7 +160,7 @@ typedef struct {
     int64_t tx_busy_until;
     uint32_t rx_buf, st;
     int prev_all_space;
-    int pins_valid; uint8_t pins[4];
+    int pins_valid; uint32_t pins;   /* the levels last put on the lines (us_levels bits) */
     int line_ids[4];            /* board lines of txrdy, rxrdy, txempty, syndet */
 } Usart;
 
@@ -676,12 +676,10 @@ static inline uint32_t us_levels(const Usart *u) {
 
 static void us_update_pins(Machine *m, int k) {
     Usart *u = &B->us[k];
-    uint32_t lv = us_levels(u);
-    uint32_t old = (uint32_t)u->pins[0] | (uint32_t)u->pins[1] << 1 | (uint32_t)u->pins[2] << 2
-                 | (uint32_t)u->pins[3] << 3;
+    uint32_t lv = us_levels(u), old = u->pins;
     int was = u->pins_valid;
     if (was && lv == old) return;
-    for (int i = 0; i < 4; i++) u->pins[i] = (uint8_t)((lv >> i) & 1);
+    u->pins = lv;
     u->pins_valid = 1;
     uint32_t ch = was ? lv ^ old : 0xF;
     for (int i = 0; i < 4; i++)

@@ -112,6 +112,8 @@ typedef struct {
     int in_break; int64_t break_from;
     int64_t samples[16]; int nsamples;
     int frame_bits, frame_parity;
+    int merged; int64_t check_cycle;   /* a host end's receiver: its start-bit check is due at
+                                          check_cycle and runs in host_catch_up (host_check) */
 } Receiver;
 
 typedef struct {
@@ -252,6 +254,9 @@ typedef struct {
      * the data waveform alone, one index walking forward) and how often they were taken: on (1,
      * the default) or off (set_flag "line_walk": the tests' comparison with the general searches) */
     int line_walk; int64_t line_walk_taken;
+    /* the switch of the host ends' one event a character (host_check): on (1, the default) or
+     * off (set_flag "host_check": the tests' comparison with a check event and a finish event) */
+    int host_check; int64_t host_check_taken;
 } Board;
 
 /* Probe.sig >> 16 is a PK_* kind (gen_devices.h, from peripherals/cboard.py) */
@@ -527,8 +532,23 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     x->frame_bits = x->data_bits; x->frame_parity = x->parity;
     x->nsamples = n;
     for (int k = 0; k < n; k++) x->samples[k] = first + k * step;
-    if (x->validate) x->ev = q_at(m, x->queue, rx_cycle(m, first), EV_RX_CHECK, r, 0);
-    else x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[n - 1]), EV_RX_FINISH, r, 0);
+    if (x->validate && x->queue && !x->in_break && B->host_check) {
+        /* a host end's receiver (its own queue, where nothing else is pending while it is not in
+         * a break): the finish event alone, the check that would come first due at check_cycle,
+         * run by host_catch_up before anything at or after it; the cycles as the two events
+         * would have them (sched_at: not before the queue's now) */
+        Sched *q = &B->hosts[x->queue - 1].q;
+        int64_t cc = rx_cycle(m, first), fc = rx_cycle(m, x->samples[n - 1]);
+        if (cc < q->now) cc = q->now;
+        if (fc < cc) fc = cc;
+        x->merged = 1; x->check_cycle = cc;
+        x->ev = sched_at(q, fc, EV_RX_FINISH, r, 0, NULL);
+        B->host_check_taken++;
+    } else if (x->validate) {
+        x->ev = q_at(m, x->queue, rx_cycle(m, first), EV_RX_CHECK, r, 0);
+    } else {
+        x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[n - 1]), EV_RX_FINISH, r, 0);
+    }
 }
 
 static void rx_watch_mark(Machine *m, int r, int64_t t_from) {
@@ -563,6 +583,7 @@ static void rx_disable(Machine *m, int r) {
     q_cancel(m, x->queue, x->ev);
     q_cancel(m, x->queue, x->ev_mark);
     x->ev = x->ev_mark = -1;
+    x->merged = 0;
     x->waiting = 0;
     x->in_break = 0;
     B->lines[x->line].has_horizon = 0;
@@ -635,12 +656,35 @@ static void htx_send(Machine *m, int k) {
     htx_plan(m, k);
 }
 
+/* a host end's pending start-bit check (rx_hunt: merged): rx_check_start at its cycle; the
+ * finish event it would schedule is queued already (cancelled when the start was false) */
+static void host_check(Machine *m, int r, Sched *q) {
+    Receiver *x = &B->rx[r];
+    x->merged = 0;
+    q->now = x->check_cycle;
+    int64_t s0 = x->samples[0];
+    if (line_level_at(&B->lines[x->line], s0) != SPACE) {
+        sched_cancel(q, x->ev);
+        x->ev = -1;
+        rx_hunt(m, r, s0);
+    }
+}
+
 static void host_catch_up(Machine *m, int hi) {
     Host *h = &B->hosts[hi];
     Sched *q = &h->q;
     int64_t cycle = m->s.now;
-    /* emulator.sched Scheduler.run_due on the host's own queue */
-    while (q->nheap && q->ev[q->heap[0]].cycle <= cycle) {
+    int r = h->receiver;
+    /* emulator.sched Scheduler.run_due on the host's own queue; a merged check is due before
+     * the finish event that follows it (the only other event then) */
+    for (;;) {
+        if (B->rx[r].merged && B->rx[r].check_cycle <= cycle) {
+            host_check(m, r, q);
+            h = &B->hosts[hi];
+            q = &h->q;
+            continue;
+        }
+        if (!(q->nheap && q->ev[q->heap[0]].cycle <= cycle)) break;
         int32_t id = heap_pop(q);
         Event e = q->ev[id];
         ev_release(q, id);
@@ -1317,6 +1361,7 @@ static int board_init(Machine *m, int64_t tpc, int64_t ticks_per_s) {
     m->board = b;
     b->tpc = tpc; b->ticks_per_s = ticks_per_s; b->clock_hz = m->s.clock_hz;
     b->line_walk = 1;
+    b->host_check = 1;
     return 0;
 }
 
@@ -1324,5 +1369,6 @@ static int board_init(Machine *m, int64_t tpc, int64_t ticks_per_s) {
 static int board_set_flag(Machine *m, const char *name, long long v) {
     if (!m->board) return 0;
     if (!strcmp(name, "line_walk")) { B->line_walk = v != 0; return 1; }
+    if (!strcmp(name, "host_check")) { B->host_check = v != 0; return 1; }
     return 0;
 }

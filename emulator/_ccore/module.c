@@ -1032,8 +1032,10 @@ static PyObject *Pb_device_state(PyMachine *self, PyObject *args) {
     if (!strcmp(kind, "led")) return Py_BuildValue("{sI}", "value", B->led[k].value);
     if (!strcmp(kind, "line")) return Py_BuildValue("{si}", "level", B->blevel[k]);
     if (!strcmp(kind, "switches"))      /* the board's fast paths: on, and how often taken */
-        return Py_BuildValue("{sisL}", "line_walk", B->line_walk,
-                             "line_walk_taken", (long long)B->line_walk_taken);
+        return Py_BuildValue("{sisLsisL}", "line_walk", B->line_walk,
+                             "line_walk_taken", (long long)B->line_walk_taken,
+                             "host_check", B->host_check,
+                             "host_check_taken", (long long)B->host_check_taken);
     PyErr_SetString(PyExc_KeyError, kind);
     return NULL;
 }

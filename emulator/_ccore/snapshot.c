@@ -267,7 +267,8 @@ static void board_save(Wr *w, const Board *b, int logs, const Canon *mc) {
             u->ntx_events = n;
         }
         for (int i = 0; i < c->nadc; i++) c->adc[i].ev = canon_h(mc, c->adc[i].ev);
-        c->line_walk = 1; c->line_walk_taken = 0;     /* a fast path's switch and count */
+        c->line_walk = 1; c->line_walk_taken = 0;     /* the fast paths' switches and counts */
+        c->host_check = 1; c->host_check_taken = 0;
         for (int i = 0; i < c->nhosts; i++) {
             Sched *q = &c->hosts[i].q;
             q->cap = q->nfree = q->nheap = q->heapcap = 0; q->seq = 0;

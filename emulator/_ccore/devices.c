@@ -1,6 +1,7 @@
 /* The board's devices in C: a port of peripherals/ (the reference; each function names the Python
  * it mirrors, statement for statement, so that the same firmware sees the same device at the same
- * cycle and tests/peripherals/test_cboard.py and the golden files agree byte for byte):
+ * cycle and tests/peripherals/, tests/emulator/test_ccore_lockstep_programs.py's board run and
+ * the golden files agree byte for byte):
  *   serial lines, the oversampling receiver, host ends    peripherals/serialline.py
  *   Intel 8251A                                           peripherals/usart8251.py
  *   BAUD port                                             peripherals/baud.py
@@ -10,6 +11,10 @@
  * Time: CPU cycles on the scheduler, integer ticks of the board's time base on the serial side
  * (peripherals/timebase.py).  Violations are reports (codes and numbers); their messages are
  * written by the Python device modules (peripherals/cboard.py formats them with those functions).
+ * Two fast paths give the same answers in fewer steps, each with a switch (board_set_flag) and a
+ * both-ways board test (tests/emulator/test_ccore_board_paths.py): line_walk (a line without a
+ * break: the receiver walks the data waveform alone) and host_check (a host end's receiver queues
+ * one event a character; host_catch_up runs the start-bit check when it is due).
  */
 #include "core.h"
 #include <math.h>

@@ -299,9 +299,9 @@ static double exact_ratio(int64_t a, int64_t b) {
     unsigned __int128 num = (unsigned __int128)(uint64_t)a;
     unsigned __int128 den = (unsigned __int128)(uint64_t)b;
     if (k >= 0) num <<= k; else den <<= -k;
-    unsigned __int128 q = num / den, r = num % den;
-    int lq = 0;
-    for (unsigned __int128 x = q; x; x >>= 1) lq++;
+    unsigned __int128 q = num / den, r = num - q * den;
+    uint64_t qh = (uint64_t)(q >> 64), ql = (uint64_t)q;        /* q > 0: its bit length */
+    int lq = qh ? 128 - __builtin_clzll(qh) : 64 - __builtin_clzll(ql);
     int extra = lq - 53;
     uint64_t mant = (uint64_t)(q >> extra);
     uint64_t rem = (uint64_t)(q & ((((unsigned __int128)1) << extra) - 1));

@@ -68,3 +68,20 @@ def test_a_false_start_at_the_host_decodes_as_on_the_python_core(on):
             assert (_switches(board)["host_check_taken"] > 0) is on
     assert [(b.value, b.framing_error) for b in got["python"]] == [(0x66, True), (0xE6, False)]
     assert got["c"] == got["python"]
+
+
+# the host ends' times in seconds: ticks / ticks_per_s correctly rounded (Python's int / int, an
+# independent reference: true division of ints rounds the exact quotient to the nearest double)
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=3000, deadline=None)
+@given(st.integers(min_value=0, max_value=2**63 - 1), st.integers(min_value=1, max_value=2**63 - 1))
+def test_the_compiled_tick_ratio_is_python_true_division(a, b):
+    assert ccore.extension().exact_ratio(a, b) == a / b
+
+
+@pytest.mark.parametrize("a, b", [(1, 3), (2**63 - 1, 1), (2**63 - 1, 2**63 - 1), (1, 2**63 - 1),
+                                  (2**53 + 1, 1), (2**54 + 3, 2), (3, 2**62), (10**18 + 1, 7)])
+def test_the_compiled_tick_ratio_at_the_edges(a, b):
+    assert ccore.extension().exact_ratio(a, b) == a / b

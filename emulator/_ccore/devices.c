@@ -1,6 +1,7 @@
 /* The board's devices in C: a port of peripherals/ (the reference; each function names the Python
  * it mirrors, statement for statement, so that the same firmware sees the same device at the same
- * cycle and tests/peripherals/test_cboard.py and the golden files agree byte for byte):
+ * cycle and tests/peripherals/, tests/emulator/test_ccore_lockstep_programs.py's board run and
+ * the golden files agree byte for byte):
  *   serial lines, the oversampling receiver, host ends    peripherals/serialline.py
  *   Intel 8251A                                           peripherals/usart8251.py
  *   BAUD port                                             peripherals/baud.py
@@ -10,6 +11,10 @@
  * Time: CPU cycles on the scheduler, integer ticks of the board's time base on the serial side
  * (peripherals/timebase.py).  Violations are reports (codes and numbers); their messages are
  * written by the Python device modules (peripherals/cboard.py formats them with those functions).
+ * Two fast paths give the same answers in fewer steps, each with a switch (board_set_flag) and a
+ * both-ways board test (tests/emulator/test_ccore_board_paths.py): line_walk (a line without a
+ * break: the receiver walks the data waveform alone) and host_check (a host end's receiver queues
+ * one event a character; host_catch_up runs the start-bit check when it is due).
  */
 #include "core.h"
 #include <math.h>
@@ -24,6 +29,9 @@ enum { EV_RX_CHECK = EV_DEVICE_BASE, EV_RX_FINISH, EV_RX_MARK, EV_US_TRANSFER, E
        EV_HOST_SEND, EV_ADC_DONE };
 
 #define MAXDEV 16
+
+/* the levels are bits in a word here (frame_shape, line_levels_at) */
+_Static_assert(MARK == 1 && SPACE == 0, "serialline.py's MARK and SPACE are 1 and 0");
 
 /* ---- step functions (serialline.py _step / _at) ------------------------------------------ */
 typedef struct { int64_t *t; uint8_t *v; int n, cap; } Steps;
@@ -42,14 +50,32 @@ static void steps_step(Steps *s, int64_t t, uint8_t level) {
     if (!s->n || s->v[s->n - 1] != level) steps_push(s, t, level);
 }
 
-static int bisect_right(const Steps *s, int64_t t) {
-    int lo = 0, hi = s->n;
+/* Python's bisect over a waveform's (strictly increasing) step times.  The receivers prune the
+ * history to the step at their horizon, so most waveforms hold a handful of steps: up to
+ * STEPS_SCAN of them a scan gives the same index in fewer instructions (bisect_right is asked
+ * about times near the horizon, the first steps; bisect_left about the end, where a character or
+ * a break is planned) */
+#define STEPS_SCAN 16
+
+static inline int bisect_right(const Steps *s, int64_t t) {
+    int n = s->n;
+    if (n <= STEPS_SCAN) {
+        int i = 0;
+        while (i < n && s->t[i] <= t) i++;
+        return i;
+    }
+    int lo = 0, hi = n;
     while (lo < hi) { int mid = (lo + hi) / 2; if (t < s->t[mid]) hi = mid; else lo = mid + 1; }
     return lo;
 }
 
-static int bisect_left(const Steps *s, int64_t t) {
-    int lo = 0, hi = s->n;
+static inline int bisect_left(const Steps *s, int64_t t) {
+    int n = s->n;
+    if (n <= STEPS_SCAN) {
+        while (n > 0 && s->t[n - 1] >= t) n--;
+        return n;
+    }
+    int lo = 0, hi = n;
     while (lo < hi) { int mid = (lo + hi) / 2; if (s->t[mid] < t) lo = mid + 1; else hi = mid; }
     return lo;
 }
@@ -62,9 +88,14 @@ static inline uint8_t steps_at(const Steps *s, int64_t t) {
 static void steps_prune(Steps *s, int64_t t) {
     int i = bisect_right(s, t) - 1;
     if (i > 0) {
-        memmove(s->t, s->t + i, (size_t)(s->n - i) * sizeof(int64_t));
-        memmove(s->v, s->v + i, (size_t)(s->n - i));
-        s->n -= i;
+        int n = s->n - i;
+        if (n <= STEPS_SCAN) {                   /* the usual few: no library call */
+            for (int k = 0; k < n; k++) { s->t[k] = s->t[k + i]; s->v[k] = s->v[k + i]; }
+        } else {
+            memmove(s->t, s->t + i, (size_t)n * sizeof(int64_t));
+            memmove(s->v, s->v + i, (size_t)n);
+        }
+        s->n = n;
     }
 }
 
@@ -86,6 +117,8 @@ typedef struct {
     int in_break; int64_t break_from;
     int64_t samples[16]; int nsamples;
     int frame_bits, frame_parity;
+    int merged; int64_t check_cycle;   /* a host end's receiver: its start-bit check is due at
+                                          check_cycle and runs in host_catch_up (host_check) */
 } Receiver;
 
 typedef struct {
@@ -134,7 +167,7 @@ typedef struct {
     int64_t tx_busy_until;
     uint32_t rx_buf, st;
     int prev_all_space;
-    int pins_valid; uint8_t pins[4];
+    int pins_valid; uint32_t pins;   /* the levels last put on the lines (us_levels bits) */
     int line_ids[4];            /* board lines of txrdy, rxrdy, txempty, syndet */
 } Usart;
 
@@ -222,6 +255,13 @@ typedef struct {
      * selects, multiplexer settings, conversions; the serial lines keep their whole history */
     int probing;
     struct Probe { int64_t tick; int32_t sig, value; } *probe; int64_t nprobe, capprobe;
+    /* the switch of the receivers' walks on a line without a break (rx_hunt, line_levels_at:
+     * the data waveform alone, one index walking forward) and how often they were taken: on (1,
+     * the default) or off (set_flag "line_walk": the tests' comparison with the general searches) */
+    int line_walk; int64_t line_walk_taken;
+    /* the switch of the host ends' one event a character (host_check): on (1, the default) or
+     * off (set_flag "host_check": the tests' comparison with a check event and a finish event) */
+    int host_check; int64_t host_check_taken;
 } Board;
 
 /* Probe.sig >> 16 is a PK_* kind (gen_devices.h, from peripherals/cboard.py) */
@@ -259,9 +299,9 @@ static double exact_ratio(int64_t a, int64_t b) {
     unsigned __int128 num = (unsigned __int128)(uint64_t)a;
     unsigned __int128 den = (unsigned __int128)(uint64_t)b;
     if (k >= 0) num <<= k; else den <<= -k;
-    unsigned __int128 q = num / den, r = num % den;
-    int lq = 0;
-    for (unsigned __int128 x = q; x; x >>= 1) lq++;
+    unsigned __int128 q = num / den, r = num - q * den;
+    uint64_t qh = (uint64_t)(q >> 64), ql = (uint64_t)q;        /* q > 0: its bit length */
+    int lq = qh ? 128 - __builtin_clzll(qh) : 64 - __builtin_clzll(ql);
     int extra = lq - 53;
     uint64_t mant = (uint64_t)(q >> extra);
     uint64_t rem = (uint64_t)(q & ((((unsigned __int128)1) << extra) - 1));
@@ -305,24 +345,39 @@ static uint8_t line_level_at(const Line *l, int64_t t) {
     return steps_at(&l->d, t);
 }
 
-/* line_level_at at each of n increasing times ts: one bisection per waveform, then a walk
- * (the index of the last step at or before t only moves forward as t grows) */
+/* line_level_at at each of n increasing times ts (n <= 16), as bits: bit k is the level at
+ * ts[k].  One bisection per waveform, then a walk (the index of the last step at or before t
+ * only moves forward as t grows) */
 static inline int steps_walk(const Steps *s, int i, int64_t t) {
     while (i < s->n && s->t[i] <= t) i++;
     return i;
 }
 
-static void line_levels_at(const Line *l, const int64_t *ts, int n, uint8_t *lv) {
+static uint32_t line_levels_at(Board *b, const Line *l, const int64_t *ts, int n) {
     const Steps *bt = &l->b, *d = &l->d;
-    int j = bt->n == 1 ? 1 : bisect_right(bt, ts[0]);
+    uint32_t w = 0;
+    if (bt->n == 1 && b->line_walk) {            /* the break override is one level throughout */
+        b->line_walk_taken++;
+        if (bt->v[0]) return 0;                  /* SPACE at every time */
+        int i = bisect_right(d, ts[0]), nd = d->n;
+        uint32_t lvl = d->v[i - 1 < 0 ? 0 : i - 1];
+        for (int k = 0; k < n; k++) {
+            int64_t t = ts[k];
+            while (i < nd && d->t[i] <= t) lvl = d->v[i++];
+            w |= lvl << k;
+        }
+        return w;
+    }
+    int j = bisect_right(bt, ts[0]);
     int i = bisect_right(d, ts[0]);
     for (int k = 0; k < n; k++) {
         int64_t t = ts[k];
-        if (bt->n != 1) j = steps_walk(bt, j, t);
-        if (bt->v[j - 1 < 0 ? 0 : j - 1]) { lv[k] = SPACE; continue; }
+        j = steps_walk(bt, j, t);
+        if (bt->v[j - 1 < 0 ? 0 : j - 1]) continue;          /* SPACE */
         i = steps_walk(d, i, t);
-        lv[k] = d->v[i - 1 < 0 ? 0 : i - 1];
+        w |= (uint32_t)d->v[i - 1 < 0 ? 0 : i - 1] << k;
     }
+    return w;
 }
 
 /* earliest time >= t_from at which the line is at `want`; 0 when it never is */
@@ -363,7 +418,10 @@ static void line_before(Machine *m, int li) {
     for (int k = 0; k < l->nb; k++) host_catch_up(m, l->before[k]);
 }
 
-static void line_prune(Line *l, int64_t t) { steps_prune(&l->d, t); steps_prune(&l->b, t); }
+static void line_prune(Line *l, int64_t t) {
+    steps_prune(&l->d, t);
+    if (l->b.n > 1) steps_prune(&l->b, t);      /* one step: nothing before it to drop */
+}
 
 static void line_planned(Machine *m, int li, int64_t t0) {
     Line *l = &B->lines[li];
@@ -390,16 +448,22 @@ static int parity_bit(uint32_t value, int bits, int parity) {   /* PARITY_ODD or
 }
 
 static void frame_shape(uint32_t value, int bits, int parity, Shape *s) {
-    uint8_t levels[16]; int nl = 0;
-    levels[nl++] = SPACE;
-    for (int i = 0; i < bits; i++) levels[nl++] = (value >> i) & 1;
-    if (parity) levels[nl++] = (uint8_t)parity_bit(value, bits, parity);
-    levels[nl++] = MARK;
+    /* the levels as bits of w: bit k is the level of cell k (start SPACE, the data bits LSB
+     * first, the parity bit, the stop MARK); a change is a bit that differs from the one below */
+    int nl = bits + 2 + (parity != 0);
+    uint32_t w = (value & ((1u << bits) - 1)) << 1;
+    if (parity) w |= (uint32_t)parity_bit(value, bits, parity) << (bits + 1);
+    w |= 1u << (nl - 1);                         /* MARK == 1, SPACE == 0 (gen_devices.h) */
+    uint32_t ch = (w ^ (w << 1)) & ((1u << nl) - 2u);
     s->n = nl - 1;
-    s->nch = 0;
-    s->k[s->nch] = 0; s->lv[s->nch++] = SPACE;
-    for (int k = 1; k < nl; k++)
-        if (levels[k] != s->lv[s->nch - 1]) { s->k[s->nch] = k; s->lv[s->nch++] = levels[k]; }
+    s->k[0] = 0; s->lv[0] = SPACE;
+    int c = 1;
+    while (ch) {
+        int k = __builtin_ctz(ch);
+        s->k[c] = k; s->lv[c++] = (uint8_t)((w >> k) & 1);
+        ch &= ch - 1;
+    }
+    s->nch = c;
 }
 
 static int64_t line_drive_frame_at(Machine *m, int li, int64_t t0, const Shape *sh, int64_t cell,
@@ -441,12 +505,31 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     l->has_horizon = 1; l->horizon = t_from;
     if (!B->probing) line_prune(l, t_from);        /* probing: Python takes the history */
     int64_t t = t_from, t_det;
-    for (;;) {
-        int64_t t_space;
-        if (!line_find_at(l, t, SPACE, &t_space)) { x->waiting = 1; x->waiting_from = t; return; }
-        t_det = x->origin + ceil_div(t_space - x->origin, x->period) * x->period;
-        if (line_level_at(l, t_det) == SPACE) break;
-        t = t_det;
+    if (l->b.n == 1 && !l->b.v[0] && B->line_walk) {
+        B->line_walk_taken++;
+        /* no break on the line: line_find_at and line_level_at on the data waveform alone, its
+         * index walking forward with t (the waveform alternates, so the step after a MARK is a
+         * SPACE) */
+        const Steps *d = &l->d;
+        int i = bisect_right(d, t);
+        for (;;) {
+            int64_t t_space;
+            if (d->v[i ? i - 1 : 0] == SPACE) t_space = t;
+            else if (i < d->n) t_space = d->t[i];
+            else { x->waiting = 1; x->waiting_from = t; return; }
+            t_det = x->origin + ceil_div(t_space - x->origin, x->period) * x->period;
+            i = steps_walk(d, i, t_det);
+            if (d->v[i ? i - 1 : 0] == SPACE) break;
+            t = t_det;
+        }
+    } else {
+        for (;;) {
+            int64_t t_space;
+            if (!line_find_at(l, t, SPACE, &t_space)) { x->waiting = 1; x->waiting_from = t; return; }
+            t_det = x->origin + ceil_div(t_space - x->origin, x->period) * x->period;
+            if (line_level_at(l, t_det) == SPACE) break;
+            t = t_det;
+        }
     }
     int64_t first = t_det + (x->factor > 1 ? (int64_t)(x->factor / 2) * x->period : 0);
     int64_t step = (int64_t)x->factor * x->period;
@@ -454,8 +537,23 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     x->frame_bits = x->data_bits; x->frame_parity = x->parity;
     x->nsamples = n;
     for (int k = 0; k < n; k++) x->samples[k] = first + k * step;
-    if (x->validate) x->ev = q_at(m, x->queue, rx_cycle(m, first), EV_RX_CHECK, r, 0);
-    else x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[n - 1]), EV_RX_FINISH, r, 0);
+    if (x->validate && x->queue && !x->in_break && B->host_check) {
+        /* a host end's receiver (its own queue, where nothing else is pending while it is not in
+         * a break): the finish event alone, the check that would come first due at check_cycle,
+         * run by host_catch_up before anything at or after it; the cycles as the two events
+         * would have them (sched_at: not before the queue's now) */
+        Sched *q = &B->hosts[x->queue - 1].q;
+        int64_t cc = rx_cycle(m, first), fc = rx_cycle(m, x->samples[n - 1]);
+        if (cc < q->now) cc = q->now;
+        if (fc < cc) fc = cc;
+        x->merged = 1; x->check_cycle = cc;
+        x->ev = sched_at(q, fc, EV_RX_FINISH, r, 0, NULL);
+        B->host_check_taken++;
+    } else if (x->validate) {
+        x->ev = q_at(m, x->queue, rx_cycle(m, first), EV_RX_CHECK, r, 0);
+    } else {
+        x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[n - 1]), EV_RX_FINISH, r, 0);
+    }
 }
 
 static void rx_watch_mark(Machine *m, int r, int64_t t_from) {
@@ -490,6 +588,7 @@ static void rx_disable(Machine *m, int r) {
     q_cancel(m, x->queue, x->ev);
     q_cancel(m, x->queue, x->ev_mark);
     x->ev = x->ev_mark = -1;
+    x->merged = 0;
     x->waiting = 0;
     x->in_break = 0;
     B->lines[x->line].has_horizon = 0;
@@ -513,18 +612,15 @@ static void rx_finish(Machine *m, int r) {
     Receiver *x = &B->rx[r];
     x->ev = -1;
     const Line *l = &B->lines[x->line];
-    uint8_t lv[16];
-    int n = x->nsamples, any = 0;
-    line_levels_at(l, x->samples, n, lv);
-    for (int k = 0; k < n; k++) any |= lv[k];
+    int n = x->nsamples;
+    uint32_t lv = line_levels_at(B, l, x->samples, n);    /* bit k: the level at sample k */
     int bits = x->frame_bits, parity = x->frame_parity;
-    uint32_t value = 0;
-    for (int i = 0; i < bits; i++) value |= (uint32_t)lv[1 + i] << i;
+    uint32_t value = (lv >> 1) & ((1u << bits) - 1);
     int pe = 0;
-    if (parity) pe = lv[1 + bits] != parity_bit(value, bits, parity);
+    if (parity) pe = (int)((lv >> (1 + bits)) & 1) != parity_bit(value, bits, parity);
     int64_t stop = x->samples[n - 1];
-    int all_space = !any;
-    int fe = lv[n - 1] == SPACE;
+    int all_space = lv == 0;                     /* SPACE == 0 */
+    int fe = !((lv >> (n - 1)) & 1);
     if (all_space && !x->in_break) {
         x->in_break = 1;
         x->break_from = stop;
@@ -565,12 +661,35 @@ static void htx_send(Machine *m, int k) {
     htx_plan(m, k);
 }
 
+/* a host end's pending start-bit check (rx_hunt: merged): rx_check_start at its cycle; the
+ * finish event it would schedule is queued already (cancelled when the start was false) */
+static void host_check(Machine *m, int r, Sched *q) {
+    Receiver *x = &B->rx[r];
+    x->merged = 0;
+    q->now = x->check_cycle;
+    int64_t s0 = x->samples[0];
+    if (line_level_at(&B->lines[x->line], s0) != SPACE) {
+        sched_cancel(q, x->ev);
+        x->ev = -1;
+        rx_hunt(m, r, s0);
+    }
+}
+
 static void host_catch_up(Machine *m, int hi) {
     Host *h = &B->hosts[hi];
     Sched *q = &h->q;
     int64_t cycle = m->s.now;
-    /* emulator.sched Scheduler.run_due on the host's own queue */
-    while (q->nheap && q->ev[q->heap[0]].cycle <= cycle) {
+    int r = h->receiver;
+    /* emulator.sched Scheduler.run_due on the host's own queue; a merged check is due before
+     * the finish event that follows it (the only other event then) */
+    for (;;) {
+        if (B->rx[r].merged && B->rx[r].check_cycle <= cycle) {
+            host_check(m, r, q);
+            h = &B->hosts[hi];
+            q = &h->q;
+            continue;
+        }
+        if (!(q->nheap && q->ev[q->heap[0]].cycle <= cycle)) break;
         int32_t id = heap_pop(q);
         Event e = q->ev[id];
         ev_release(q, id);
@@ -595,26 +714,25 @@ static void host_on_char(Machine *m, int hi, int64_t stop, uint32_t value, int p
 
 /* ---- the 8251A (usart8251.py Usart8251) ----------------------------------------------------- */
 
-static void us_levels(const Usart *u, uint8_t lv[4]) {
+/* the four outputs as bits (bit i: txrdy, rxrdy, txempty, syndet, the order of line_ids) */
+static inline uint32_t us_levels(const Usart *u) {
     uint32_t st = u->st, cmd = u->cmd;
-    lv[0] = (st & ST_TXRDY) && (cmd & CMD_TXEN) && u->cts_asserted;
-    lv[1] = (st & ST_RXRDY) && (cmd & CMD_RXE);
-    lv[2] = (st & ST_TXEMPTY) != 0;
-    lv[3] = (st & ST_SYNDET) != 0;
+    return (uint32_t)((st & ST_TXRDY) && (cmd & CMD_TXEN) && u->cts_asserted)
+         | (uint32_t)((st & ST_RXRDY) && (cmd & CMD_RXE)) << 1
+         | (uint32_t)((st & ST_TXEMPTY) != 0) << 2
+         | (uint32_t)((st & ST_SYNDET) != 0) << 3;
 }
 
 static void us_update_pins(Machine *m, int k) {
     Usart *u = &B->us[k];
-    uint8_t lv[4];
-    us_levels(u, lv);
-    if (u->pins_valid && !memcmp(lv, u->pins, 4)) return;
+    uint32_t lv = us_levels(u), old = u->pins;
     int was = u->pins_valid;
-    uint8_t old[4];
-    memcpy(old, u->pins, 4);
-    memcpy(u->pins, lv, 4);
+    if (was && lv == old) return;
+    u->pins = lv;
     u->pins_valid = 1;
+    uint32_t ch = was ? lv ^ old : 0xF;
     for (int i = 0; i < 4; i++)
-        if (!was || old[i] != lv[i]) set_line(m, B->us[k].line_ids[i], lv[i]);
+        if ((ch >> i) & 1) set_line(m, B->us[k].line_ids[i], (lv >> i) & 1);
 }
 
 static inline int64_t us_now(Machine *m) { return m->s.now * B->tpc; }
@@ -874,7 +992,17 @@ static double sampler_at(Sampler *s, double ts) {
         if (ts > t1 && i + 2 < s->n && ts <= s->t[i + 2]) {
             i += 1;
         } else {
-            int64_t lo = 0, hi = s->n;       /* bisect_right(t, ts) - 1 */
+            /* bisect_right(t, ts) - 1.  t is strictly increasing (traces/format.py checks), so
+             * forward of t[i] the bisection may start from i: a gallop to a bracket, then the
+             * bisection inside it (the A/D conversions step a few samples at a time) */
+            int64_t lo = 0, hi = s->n;
+            if (ts >= t0) {
+                int64_t step = 2;
+                lo = i + 1;                      /* t[lo] <= ts (ts > t1) */
+                while (lo + step < s->n && s->t[lo + step] <= ts) { lo += step; step *= 2; }
+                lo += 1;                         /* the answer's bisect_right is >= lo */
+                hi = lo - 1 + step < s->n ? lo - 1 + step : s->n;
+            }
             while (lo < hi) { int64_t mid = (lo + hi) / 2; if (ts < s->t[mid]) hi = mid; else lo = mid + 1; }
             i = lo - 1;
             if (i >= s->n - 1) i = s->n - 2;
@@ -1026,19 +1154,24 @@ static int signal_of(Machine *m, int sig, int dev) {
     case SIG_ADC_BUSY: return B->adc[dev].busy;
     case SIG_ADC_DAV: return B->adc[dev].dav;
     case SIG_ADC_OTR: return B->adc[dev].otr;
-    default: {
-        uint8_t lv[4];
-        us_levels(&B->us[dev], lv);
-        return lv[sig - SIG_US_TXRDY];
-    }
+    default: return (us_levels(&B->us[dev]) >> (sig - SIG_US_TXRDY)) & 1;
     }
 }
 
 static uint32_t status_read(Machine *m, int k) {
     StatusPort *p = &B->status[k];
     uint32_t v = 0;
-    for (int i = 0; i < p->nbits; i++)
-        if (signal_of(m, p->sig[i], p->dev[i])) v |= 1u << p->bits[i];
+    int last_us = -1; uint32_t us_lv = 0;       /* an 8251A's levels, once for its bits */
+    for (int i = 0; i < p->nbits; i++) {
+        int sig = p->sig[i], dev = p->dev[i], on;
+        if (sig >= SIG_US_TXRDY) {
+            if (dev != last_us) { last_us = dev; us_lv = us_levels(&B->us[dev]); }
+            on = (int)((us_lv >> (sig - SIG_US_TXRDY)) & 1);
+        } else {
+            on = signal_of(m, sig, dev) != 0;
+        }
+        v |= (uint32_t)on << p->bits[i];
+    }
     return v | p->fill;
 }
 
@@ -1232,5 +1365,15 @@ static int board_init(Machine *m, int64_t tpc, int64_t ticks_per_s) {
     if (!b) return -1;
     m->board = b;
     b->tpc = tpc; b->ticks_per_s = ticks_per_s; b->clock_hz = m->s.clock_hz;
+    b->line_walk = 1;
+    b->host_check = 1;
+    return 0;
+}
+
+/* the board's switches (PyMachine.set_flag): 1 when `name` is one */
+static int board_set_flag(Machine *m, const char *name, long long v) {
+    if (!m->board) return 0;
+    if (!strcmp(name, "line_walk")) { B->line_walk = v != 0; return 1; }
+    if (!strcmp(name, "host_check")) { B->host_check = v != 0; return 1; }
     return 0;
 }

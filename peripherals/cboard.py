@@ -221,7 +221,7 @@ class HostView:
     def _time(self, t0, i: int, where: str):
         """(ticks, exact time, cycle) of an item's time, or its SerialFeedError."""
         try:
-            t = Fraction(t0)
+            t = t0 if type(t0) is Fraction else Fraction(t0)    # (the compass's: as they are)
         except (TypeError, ValueError, ZeroDivisionError):
             raise SerialFeedError(f"{where}: item {i}: expected a time in s, got {t0!r}") from None
         return self._ticks(t, i, where)
@@ -230,7 +230,7 @@ class HostView:
         """(ticks, t, cycle) of an exact time, or the SerialFeedError of a negative one or one
         beyond the time base."""
         tb = self._tb
-        if t < 0:
+        if t.numerator < 0:
             raise SerialFeedError(f"{where}: item {i}: negative time {t}")
         ticks = tb.ticks_at_or_after(t)
         if ticks >= MAX_TICKS:

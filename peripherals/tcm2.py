@@ -46,7 +46,9 @@ host end as the run goes on.
 """
 from __future__ import annotations
 
+import functools
 import math
+import operator
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -123,10 +125,7 @@ def parse_spec(t) -> CompassSpec:
 
 def checksum(body: bytes) -> int:
     """XOR of the bytes between '$' and '*' (the manual's NMEA checksum)."""
-    x = 0
-    for b in body:
-        x ^= b
-    return x
+    return functools.reduce(operator.xor, body, 0)
 
 
 def sentence(heading_deg, pitch_deg, roll_deg, b_ut, temp_c, error: int,
@@ -210,17 +209,28 @@ class Tcm2:
     def _make_words(self, most: int) -> list[tuple[Fraction, bytes, bool]]:
         """The next `most` words (fewer at the trace's end) as (send time, bytes, a standard
         word: not garbage); b"" where none is sent."""
-        samples = []
-        while len(samples) < most:
-            sample = self.sample_time(self._k + len(samples))
-            if self._t0 + float(sample) > self._t_end:
+        # the k-th sample at (a rate + k b) / (b rate) s (sample_time), in integers: its float is
+        # the same correctly rounded quotient as the Fraction's, and the word's send time, that
+        # plus the latency c / d, is made as one Fraction
+        a, b, rate = self._startup.numerator, self._startup.denominator, self._period.denominator
+        c, d = self._latency.numerator, self._latency.denominator
+        den = b * rate
+        nums = []
+        ts_list = []
+        k = self._k
+        while len(nums) < most:
+            num = a * rate + (k + len(nums)) * b
+            ts = num / den
+            if self._t0 + ts > self._t_end:
                 break
-            samples.append(sample)
-        if not samples:
+            nums.append(num)
+            ts_list.append(ts)
+        if not nums:
             return []
-        self._k += len(samples)
+        self._k += len(nums)
+        samples = nums                      # (their count is what the block's arrays follow)
         s = self.spec
-        ts = np.array([float(x) for x in samples])
+        ts = np.array(ts_list)
         # drawn for every word, faults or not (a stream gives the same numbers however cut)
         noise = self._rng.normal(size=(len(samples), 5))
         # (a block may reach past the run's end, onto a trace's last rows, where a repeated time
@@ -242,16 +252,16 @@ class Tcm2:
             if WORDS_AT_ONCE else ([False] * len(samples),) + (None,) * 5
         b_list = v["b_list"]
         out = []
-        latency = self._latency
-        for j, sample in enumerate(samples):
-            in_fault = faults and self._fault[0] <= sample < self._fault[1]
+        send_den = den * d
+        for j, num in enumerate(nums):
+            in_fault = faults and self._fault[0] <= Fraction(num, den) < self._fault[1]
             if plain[j] and not in_fault:
                 b = self._last_b = b_list[j]
                 word = sentence(heading[j], pitch_i[j], roll_i[j], b, temp[j], err[j])
             else:
                 word = self._word(j, v, noise[j], in_fault)
             garbage = in_fault and s.fault == "garbage"
-            out.append((sample + latency, word, bool(word) and not garbage))
+            out.append((Fraction(num * d + c * den, send_den), word, bool(word) and not garbage))
         return out
 
     # -- the words ------------------------------------------------------------------------------

@@ -22,6 +22,7 @@
 #define PAGE_MASK (PAGE_WORDS - 1)
 #define NUM_PAGES ((ADDRESS_MASK + 1) >> PAGE_BITS)
 #define NEVER (((int64_t)1) << 62)
+#define TINFO_CACHE 64                   /* Machine.tinfo_addr: a power of two */
 
 /* ---- predecoded instructions ------------------------------------------------------------ */
 typedef struct {
@@ -225,6 +226,9 @@ struct Machine {
     int16_t ptinfo[NUM_PAGES];          /* timing info per page: -2 unknown/mixed, -1 ideal,
                                            else wait << 1 | external (internal: res in RAM map) */
     uint8_t ptinfo_mixed[NUM_PAGES];    /* the page's regions differ in timing: per address */
+    uint32_t tinfo_addr[TINFO_CACHE];   /* those per-address answers kept, direct-mapped by the */
+    int16_t tinfo_val[TINFO_CACHE];     /* address's low bits (tinfo_addr ~0u: none); a cache of
+                                           the regions, cleared with ptinfo (not machine state) */
     Op *dpage[NUM_PAGES];
     int decoded_pages;
     /* timing */
@@ -246,6 +250,8 @@ struct Machine {
     /* predecoder callback and the board (opaque to the CPU part) */
     void *py_predecode;                 /* PyObject* callable(pc, word) -> tuple */
     void *py_event;                     /* PyObject* callable(key): an EV_PYTHON event fired */
+    int64_t py_events;                  /* how many it fired (the run loop's page cache does not
+                                           outlive one: Python may change anything) */
     void *board;
     jmp_buf *fault;
     int warned_pages_init; uint8_t *warned_pages;

@@ -161,12 +161,15 @@ static inline __attribute__((always_inline)) int tinfo(Machine *m, uint32_t a) {
 
 static __attribute__((noinline)) int tinfo_slow(Machine *m, uint32_t a) {
     uint32_t p = a >> PAGE_BITS;
+    unsigned k = a & (TINFO_CACHE - 1);
+    if (m->ptinfo_mixed[p] && m->tinfo_addr[k] == a) return m->tinfo_val[k];
     Region *r = region_at(m, a);
     int info;
     if (!r) info = -1;
     else if (r->external) info = (r->wait << 1) | 1;
     else if (a >= PERIPH_START && a <= RAM1_END) info = r->wait << 1;
     else info = -1;
+    if (m->ptinfo_mixed[p]) { m->tinfo_addr[k] = a; m->tinfo_val[k] = (int16_t)info; return info; }
     if (r && r->start <= (p << PAGE_BITS) && (p << PAGE_BITS) + PAGE_MASK <= r->end) {
         m->ptinfo[p] = (int16_t)info;
     } else if (m->ptinfo_mixed[p] == 0) {
@@ -876,7 +879,8 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
  * else (no delay slot, breakpoint, low power or access log: each of those calls for attention,
  * which ends this loop, and step_one takes over).  `timed` is a constant at each call, so there
  * are two copies, with and without the timing model. */
-static inline __attribute__((always_inline)) void lean_loop(Machine *m, const int timed) {
+static inline __attribute__((always_inline)) void lean_loop(Machine *m, const int timed,
+                                                            PageCache *pc_) {
     uint32_t re_ = (m->r[21] & ST_RM) ? (uint32_t)(m->r[26] & ADDRESS_MASK) : 0xFFFFFFFFu;
     Op tmp;
     Timing *t = &m->t;
@@ -884,7 +888,7 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     /* a conditional flushing instruction leaves the canonical pipeline (timing_fast) unless an
      * untaken one flushes too */
     const unsigned cond_flush_slow = t->s.untaken_branch_flushes ? 0 : OPF_COND_FLUSH;
-    PageCache pcache = {0xFFFFFFFFu, NULL, 0, NULL};
+    PageCache pcache = *pc_;
     const int profiling = m->profiling;
     while (cyc < m->limit) {
         /* an instruction fetched from external memory (its page's timing known, ptinfo >= 0
@@ -996,6 +1000,14 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
         m->instructions = ++ins;
         RUN_TAIL(m, op, pc, npc, re_, cyc, c);
     }
+    *pc_ = pcache;
+}
+
+/* check_interrupts has something to do: a level-triggered pin to sample, or an enabled interrupt
+ * pending and taken (no delay slot or RPTS in the way) */
+static inline __attribute__((always_inline)) int interrupt_due(const Machine *m) {
+    if (m->cfg.int_pin_level) return 1;
+    return !m->delay && !m->rpts && (m->r[23] & m->r[22] & CPU_INT_MASK) && (m->r[21] & ST_GIE);
 }
 
 /* run until a halt (its H_ code) or until max_cycles more cycles (H_NONE); max_cycles < 0 means
@@ -1010,6 +1022,10 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         m->halt_pending = 0;
         return m->halt_kind;
     }
+    /* the external-fetch run's page (steady_run) kept from one lean loop to the next, until a
+     * Python event (which may change the memory map, the decoded pages or the profile) */
+    PageCache pcache = {0xFFFFFFFFu, NULL, 0, NULL};
+    int64_t py_events = m->py_events;
     for (;;) {
         if (m->halt_pending) {
             int k = m->halt_pending;
@@ -1020,7 +1036,7 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         }
         int64_t nxt = sched_next(&m->s);
         if (nxt <= m->cycles) { fire_due(m); continue; }
-        int taken = check_interrupts(m);
+        int taken = interrupt_due(m) ? check_interrupts(m) : 0;
         if (m->halt_pending) continue;
         if (taken && single) { m->fault = saved; return H_STEPPED; }
         if (m->cycles >= end) { m->fault = saved; return H_NONE; }
@@ -1038,8 +1054,12 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         }
         m->limit = nxt < end ? nxt : end;
         if (!single && !m->breakpoints && !m->delay && !m->lowpower && !m->log_accesses) {
-            if (m->timed) lean_loop(m, 1);
-            else lean_loop(m, 0);
+            if (m->py_events != py_events) {
+                py_events = m->py_events;
+                pcache.pg = 0xFFFFFFFFu;
+            }
+            if (m->timed) lean_loop(m, 1, &pcache);
+            else lean_loop(m, 0, &pcache);
             continue;
         }
         while (m->cycles < m->limit) {

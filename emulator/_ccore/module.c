@@ -61,6 +61,7 @@ static int predecode(Machine *m, uint32_t pc, uint32_t word, Op *out) {
 static void py_event(Machine *m, int64_t key) {
     PyObject *cb = (PyObject *)m->py_event;
     if (!cb) return;
+    m->py_events++;
     PyObject *res = PyObject_CallFunction(cb, "L", (long long)key);
     if (!res) { PyErr_Print(); return; }
     Py_DECREF(res);
@@ -170,6 +171,7 @@ static int PyMachine_init(PyMachine *self, PyObject *args, PyObject *kw) {
     if (get_int(cfg, "underflow_exact", &m->fs.underflow_exact) < 0) return -1;
     if (sched_init(&m->s, clock_hz) < 0) { PyErr_NoMemory(); return -1; }
     for (uint32_t p = 0; p < NUM_PAGES; p++) m->ptinfo[p] = -2;
+    memset(m->tinfo_addr, 0xFF, sizeof m->tinfo_addr);
     m->warned_pages = calloc(NUM_PAGES / 8, 1);
     m->pins = 0xF;
     for (int i = 0; i < 4; i++) { m->ack_at[i] = -1; m->low_at[i] = 0; }
@@ -199,6 +201,7 @@ static PyObject *PyMachine_map(PyMachine *self, PyObject *args) {
     r->device = device; r->index = index; r->lazy = (uint8_t)lazy;
     m->nregions++;
     for (uint32_t p = 0; p < NUM_PAGES; p++) { m->ptinfo[p] = -2; m->ptinfo_mixed[p] = 0; }
+    memset(m->tinfo_addr, 0xFF, sizeof m->tinfo_addr);
     if (kind == RK_PLAIN) {
         if (!lazy)
             for (uint32_t p = r->start >> PAGE_BITS; p <= (r->end >> PAGE_BITS); p++) page_alloc(m, p);

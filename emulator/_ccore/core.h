@@ -112,6 +112,12 @@ typedef struct {
     int place_one;            /* timing_place_one on (1, the default) or off (set_flag
                                  "place_one": the tests' comparison with the general loops) */
     int64_t place_one_taken;  /* instructions it placed */
+    int64_t slot_floor;       /* no slot lies below this cycle (without the DMA): the cycle a
+                                 timing_jump went to, less 2 (or lower after a timing_sync back);
+                                 the next jump clears from there */
+    int jump_floor;           /* timing_jump clears from slot_floor (1, the default) or from lo
+                                 (set_flag "jump_floor": the tests' comparison) */
+    int64_t jump_floor_taken; /* jumps that cleared less for it */
 } Timing;
 
 /* ---- scheduler -------------------------------------------------------------------------- */

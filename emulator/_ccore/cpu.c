@@ -1003,10 +1003,11 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     *pc_ = pcache;
 }
 
-/* check_interrupts has something to do: a level-triggered pin to sample, or an enabled interrupt
- * pending and taken (no delay slot or RPTS in the way) */
-static inline __attribute__((always_inline)) int interrupt_due(const Machine *m) {
-    if (m->cfg.int_pin_level) return 1;
+/* check_interrupts has something to do: an enabled interrupt pending and taken (no delay slot or
+ * RPTS in the way), level-triggered pins sampled first as it does (it samples them again: the
+ * same) */
+static inline __attribute__((always_inline)) int interrupt_due(Machine *m) {
+    if (m->cfg.int_pin_level) m->r[23] |= ~m->pins & 0xF;    /* check_interrupts' first step */
     return !m->delay && !m->rpts && (m->r[23] & m->r[22] & CPU_INT_MASK) && (m->r[21] & ST_GIE);
 }
 

@@ -385,13 +385,14 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
     (void)noargs;
     SELF_M;
     Timing *t = &m->t;
-    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsLsLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
+    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsLsLsLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
                          "e_prev", t->e_prev, "ee", t->ee, "fetch_after", t->fetch_after,
                          "instructions", t->instructions, "min_lookback", t->min_lookback,
                          "restarts", t->restarts,
                          "hits", t->cache.hits, "misses", t->cache.misses,
                          "last_ext_read_end", t->last_ext_read_end, "sww", t->sww, "wtcnt", t->wtcnt,
                          "place_one_taken", t->place_one_taken,
+                         "jump_floor_taken", t->jump_floor_taken,
                          "steady_block_taken", m->steady_block_taken,
                          "steady_place_taken", m->steady_place_taken,
                          "c_predecoded", m->c_predecoded);
@@ -526,6 +527,7 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "xf_in1")) { m->xf_in[1] = v != 0; refresh_iof(m); }
     else if (!strcmp(name, "idle")) m->idle = (int)v;
     else if (!strcmp(name, "place_one")) m->t.place_one = v != 0;
+    else if (!strcmp(name, "jump_floor")) m->t.jump_floor = v != 0;
     else if (!strcmp(name, "steady_block")) m->steady_block = v != 0;
     else if (!strcmp(name, "steady_place")) m->steady_place = v != 0;
     else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;

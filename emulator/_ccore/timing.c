@@ -72,6 +72,7 @@ static void timing_reset(Timing *t) {
     t->last_ext_read_end = -((int64_t)1 << 40);
     t->ext_hw = -((int64_t)1 << 40);
     t->steady = 0;
+    t->slot_floor = -((int64_t)1 << 40);
 }
 
 static void cache_reset(Cache *c) {
@@ -93,6 +94,7 @@ static void timing_init(Timing *t, const TimingSettings *s) {
     for (int i = 0; i < 32; i++) t->wtab[i] = i;
     t->min_lookback = 0;
     t->place_one = 1;
+    t->jump_floor = 1;
     timing_reset(t);
 }
 
@@ -105,7 +107,11 @@ static __attribute__((noinline)) void timing_jump(Timing *t, int64_t c) {
     int64_t want = (c - TL_SIZE / 2) & ~(int64_t)(TL_CHUNK - 1);
     int64_t hi = t->ee > t->ext_hw ? t->ee : t->ext_hw;
     if (hi > t->lo + TL_SIZE - 1) hi = t->lo + TL_SIZE - 1;
-    for (int64_t k = t->lo; k <= hi; ) {
+    /* every placement since the last jump (to cycle j) started at or after its fetch's start,
+     * which is at least the d_prev of j, j - 2 (timing_sync): nothing lies below that */
+    int64_t from = t->lo;
+    if (t->jump_floor && t->slot_floor > t->lo) { from = t->slot_floor; t->jump_floor_taken++; }
+    for (int64_t k = from; k <= hi; ) {
         size_t i = (size_t)k & (TL_SIZE - 1);
         size_t n = (size_t)(hi - k + 1);
         if (n > TL_SIZE - i) n = TL_SIZE - i;          /* up to the ring's end, then from 0 */
@@ -113,10 +119,12 @@ static __attribute__((noinline)) void timing_jump(Timing *t, int64_t c) {
         k += (int64_t)n;
     }
     t->lo = want;
+    t->slot_floor = c - 2;
 }
 
 static inline void timing_sync(Timing *t, int64_t c) {
     if (c - TL_SIZE / 2 - t->lo >= TL_SIZE + TL_CHUNK && !t->dma_used) timing_jump(t, c);
+    else if (c - 2 < t->slot_floor) t->slot_floor = c - 2;    /* back: slots from there on */
     t->d_prev = c - 2; t->r_prev = c - 1; t->e_prev = c; t->ee = c;
     timing_window(t);
 }

@@ -45,7 +45,9 @@ typedef struct {
     uint8_t tbase;     /* timing: InstrTiming.base */
     uint32_t word;
     Opnd o[6];
+    uint8_t pad_[16];  /* to 128 bytes: an op's place in its page is a shift, not a multiply */
 } Op;
+_Static_assert(sizeof(Op) == 128, "Op is 128 bytes (the run loops index pages of them)");
 
 /* ---- memory regions --------------------------------------------------------------------- */
 

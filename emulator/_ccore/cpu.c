@@ -753,6 +753,12 @@ static inline int step_one(Machine *m) {
 
 typedef struct { uint32_t pg; Op *d; int wi; uint64_t *prof; } PageCache;
 
+/* the external fetch's w + 1 bus slots as counts to add to the ring's 8-byte word (w <= 7) */
+static const uint64_t EXT_FETCH_ONES[8] = {
+    0x01ull, 0x0101ull, 0x010101ull, 0x01010101ull, 0x0101010101ull, 0x010101010101ull,
+    0x01010101010101ull, 0x0101010101010101ull,
+};
+
 static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t *cycp, int64_t *insp,
                                                              uint32_t *rep, PageCache *pcache,
                                                              const int profiling) {
@@ -819,10 +825,10 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
                 if (ok) {
                     uint64_t word;
                     memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
-                    word += 0x0101010101010101ull >> (8 * (7 - w));  /* the fetch's w + 1 slots */
+                    word += EXT_FETCH_ONES[w];                     /* the fetch's w + 1 slots */
                     memcpy(t->busy[RES_EXT].cnt + fi, &word, 8);
                     t->ext_hw = fs + w;
-                    t->steady = base == 1 || flush;
+                    if (base != 1 && !flush) t->steady = 0;        /* the shape is left */
                     if (r >= 0) tl_add(&t->busy[r], at);
                     t->d_prev = es - 2; t->r_prev = es - 1; t->e_prev = es; t->ee = ee;
                     BaseSplit bs = timing_retire(t, ee, flush, op->writes, base);
@@ -875,6 +881,16 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
     return pre;
 }
 
+static __attribute__((noinline)) int steady_run_prof(Machine *m, int64_t *cycp, int64_t *insp,
+                                                     uint32_t *rep, PageCache *pcache) {
+    return steady_run(m, cycp, insp, rep, pcache, 1);
+}
+
+static __attribute__((noinline)) int steady_run_plain(Machine *m, int64_t *cycp, int64_t *insp,
+                                                      uint32_t *rep, PageCache *pcache) {
+    return steady_run(m, cycp, insp, rep, pcache, 0);
+}
+
 /* The lean loop: what step_one does for an ordinary instruction or an RPTS repeat and nothing
  * else (no delay slot, breakpoint, low power or access log: each of those calls for attention,
  * which ends this loop, and step_one takes over).  `timed` is a constant at each call, so there
@@ -895,8 +911,8 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
          * with the external bit): the run */
         int ptx = timed ? m->ptinfo[m->pc >> PAGE_BITS] : -1;
         if (timed && ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !t->cache.enabled) {
-            int pre = profiling ? steady_run(m, &cyc, &ins, &re_, &pcache, 1)
-                                : steady_run(m, &cyc, &ins, &re_, &pcache, 0);
+            int pre = profiling ? steady_run_prof(m, &cyc, &ins, &re_, &pcache)
+                                : steady_run_plain(m, &cyc, &ins, &re_, &pcache);
             if (!pre || cyc >= m->limit) continue;
         }
         uint32_t pc = m->pc;

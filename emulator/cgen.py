@@ -834,9 +834,9 @@ def generate() -> str:
     out.extend(f"    {fn}," for fn in fns)
     out.append("};")
     out.append("")
+    out.append("/* op->h is within the table: the predecoders store at most C31_NUM_HANDLERS (illegal) */")
     out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
-    out.append("    unsigned h = op->h;")
-    out.append("    return (h <= C31_NUM_HANDLERS ? OP_FN[h] : op_illegal)(m, op, pc);")
+    out.append("    return OP_FN[op->h](m, op, pc);")
     out.append("}")
     return "\n".join(out) + "\n"
 

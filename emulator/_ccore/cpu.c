@@ -197,8 +197,8 @@ static __attribute__((noinline)) int tinfo_slow(Machine *m, uint32_t a) {
 static inline __attribute__((always_inline)) void note(Machine *m, uint32_t a, int kind) {
     int ti = tinfo(m, a);
     if (ti >= 0 && m->nacc < 16) {
-        Access *x = &m->acc[m->nacc++];
-        x->addr = a; x->kind = (uint8_t)kind; x->wait = (int16_t)(ti >> 1); x->external = (uint8_t)(ti & 1);
+        Access x = {a, (uint8_t)kind, (uint8_t)(ti & 1), (int16_t)(ti >> 1)};
+        memcpy(&m->acc[m->nacc++], &x, sizeof x);    /* one 8-byte store */
     }
 }
 
@@ -763,7 +763,7 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
                                                              uint32_t *rep, PageCache *pcache,
                                                              const int profiling) {
     Timing *t = &m->t;
-    int64_t cyc = *cycp, ins = *insp;
+    int64_t cyc = *cycp;
     uint32_t re_ = *rep;
     const int ubf = t->s.untaken_branch_flushes;
     int pre = 0;
@@ -873,11 +873,11 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         }
         cyc += c;
         m->cycles = cyc;
-        m->instructions = ++ins;
+        m->instructions++;
         RUN_TAIL(m, op, pc, npc, re_, cyc, c);
     }
     m->nacc = 0;
-    *cycp = cyc; *insp = ins; *rep = re_;
+    *cycp = cyc; *insp = m->instructions; *rep = re_;
     return pre;
 }
 

@@ -6183,7 +6183,7 @@ static const OpFn OP_FN[C31_NUM_HANDLERS + 1] = {
     op_illegal,
 };
 
+/* op->h is within the table: the predecoders store at most C31_NUM_HANDLERS (illegal) */
 static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {
-    unsigned h = op->h;
-    return (h <= C31_NUM_HANDLERS ? OP_FN[h] : op_illegal)(m, op, pc);
+    return OP_FN[op->h](m, op, pc);
 }

@@ -42,7 +42,9 @@ static int predecode(Machine *m, uint32_t pc, uint32_t word, Op *out) {
         Py_DECREF(res); PyErr_Print(); return -1;
     }
     memset(out, 0, sizeof *out);
-    out->h = (uint16_t)h; out->cycles = (uint8_t)cycles; out->cond = (uint8_t)cond;
+    /* a handler id past the table runs op_illegal, its last entry (exec_op indexes directly) */
+    out->h = (uint16_t)h > C31_NUM_HANDLERS ? C31_NUM_HANDLERS : (uint16_t)h;
+    out->cycles = (uint8_t)cycles; out->cond = (uint8_t)cond;
     out->flags = (uint8_t)flags; out->uses = (uint8_t)uses; out->writes = (uint8_t)writes;
     out->tbase = (uint8_t)tbase; out->word = word;
     Py_ssize_t n = PyTuple_Size(ops);

@@ -271,6 +271,10 @@ struct Machine {
     int steady_place;                   /* steady_run's direct placement on (1, the default) or
                                            off (set_flag "steady_place": the tests' comparison) */
     int64_t steady_place_taken;         /* instructions it placed */
+    int lazy_attention;                 /* cpu.c wreg calls for attention only when the write may
+                                           matter to the run loops (1, the default) or after every
+                                           write (set_flag "lazy_attention": the tests' comparison) */
+    int64_t attention_skipped;          /* writes it did not call for attention after */
     int c_predecode;                    /* decode.c c_predecode for new addresses (1) or the
                                            Python predecoder (0, the default until emulator.ccore
                                            turns it on: set_flag "c_predecode") */

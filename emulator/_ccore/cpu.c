@@ -317,8 +317,16 @@ static void refresh_iof(Machine *m) {
     if (m->board) xf_probe(m);
 }
 
+/* wreg calls for attention (the run loops stop, check_interrupts looks again) only when the write
+ * may matter to them (Machine.lazy_attention; 0: after every write): an interrupt newly enabled or
+ * pending (IE/IF bits set, ST's upper bits changed: GIE, RM, the cache's), RPTS ended, RE (the
+ * loops keep it), IOF (the board's pins).  The condition flags, RS and RC the loops read live;
+ * an interrupt no longer enabled or pending was not taken at the last check either. */
 static void wreg(Machine *m, unsigned n, uint32_t v) {
     uint64_t *R = m->r;
+    uint64_t old = R[n];
+    int rpts = m->rpts;
+    int cc = n == 21 && (v & ST_CC);
     if (n == 21) {
         v &= ST_MASK;
         if (v & ST_CC) {
@@ -336,6 +344,13 @@ static void wreg(Machine *m, unsigned n, uint32_t v) {
         R[23] = v | (~m->pins & 0xF);
     } else {
         R[n] = v;
+    }
+    if (m->lazy_attention) {
+        int need;
+        if (n == 21) need = ((old ^ R[21]) & ~(uint64_t)0xFF) || cc || rpts != m->rpts;
+        else if (n == 22 || n == 23) need = (R[n] & ~old) != 0;
+        else need = !(n == 25 || n == 27);
+        if (!need) { m->attention_skipped++; return; }
     }
     attention(m);
 }

@@ -163,6 +163,7 @@ static int PyMachine_init(PyMachine *self, PyObject *args, PyObject *kw) {
     self->m = m;
     m->steady_block = 1;
     m->steady_place = 1;
+    m->lazy_attention = 1;
     Config *c = &m->cfg;
 #define CI(k) if (get_int(cfg, #k, &c->k) < 0) return -1;
     CI(ovm_all_destinations) CI(int_overflow_z_exact) CI(int_ovm_carry_clear) CI(par_mpy_nz_add)
@@ -387,7 +388,7 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
     (void)noargs;
     SELF_M;
     Timing *t = &m->t;
-    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsLsLsLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
+    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsLsLsLsLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
                          "e_prev", t->e_prev, "ee", t->ee, "fetch_after", t->fetch_after,
                          "instructions", t->instructions, "min_lookback", t->min_lookback,
                          "restarts", t->restarts,
@@ -397,6 +398,7 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
                          "jump_floor_taken", t->jump_floor_taken,
                          "steady_block_taken", m->steady_block_taken,
                          "steady_place_taken", m->steady_place_taken,
+                         "attention_skipped", m->attention_skipped,
                          "c_predecoded", m->c_predecoded);
 }
 
@@ -532,6 +534,7 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "jump_floor")) m->t.jump_floor = v != 0;
     else if (!strcmp(name, "steady_block")) m->steady_block = v != 0;
     else if (!strcmp(name, "steady_place")) m->steady_place = v != 0;
+    else if (!strcmp(name, "lazy_attention")) m->lazy_attention = v != 0;
     else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;
     else if (!strcmp(name, "c_predecode_dbcond")) m->c_predecode_dbcond = v != 0;
     else { PyErr_Format(PyExc_KeyError, "no flag %s", name); return NULL; }

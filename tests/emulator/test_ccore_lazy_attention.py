@@ -1,0 +1,85 @@
+"""The compiled core's register writes calling for attention only when they may matter to the run
+loops (emulator/_ccore/cpu.c wreg: the condition flags, RS and RC, an interrupt disabled or
+cleared do not stop the loops; GIE, RM, the cache bits, new IE/IF bits, RE and IOF do): the
+firmware on the board, whose interrupt routines save and restore ST, RS, RE and RC and clear IF
+bits, run in 10 ms steps with it on and off, must give the same registers, cycles and
+instructions after every step, the same model totals, budget log, profile, RAM and host bytes;
+and it must be taken.  (The run loops are checked against the Python core, the reference, in
+test_ccore_lockstep_programs.py's board run.)"""
+import pytest
+
+from emulator import ccore
+from emulator.bus import RAM1_START
+from tests.emulator.boardruns import assert_same_end, flagged_run
+
+pytestmark = pytest.mark.skipif(ccore.extension() is None,
+                                reason=f"compiled core: {ccore.unavailable_reason()}")
+
+SECONDS = 1.0
+COUNTERS = {"attention_skipped": 0}
+
+
+def test_firmware_on_the_board_same_with_and_without_lazy_attention():
+    on, steps_on = flagged_run("lazy_attention", True, SECONDS)
+    off, steps_off = flagged_run("lazy_attention", False, SECONDS)
+    assert off.cpu.timing.state()["attention_skipped"] == 0
+    # about 1000 interrupts a second, each restoring RS and RC (and ST with its upper bits as
+    # they were)
+    assert on.cpu.timing.state()["attention_skipped"] > 1000
+    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
+    assert first is None, f"step {first}"
+    assert on.cpu.timing.totals == off.cpu.timing.totals
+    assert on.cpu.timing.state() | COUNTERS == off.cpu.timing.state() | COUNTERS
+    assert_same_end(on, off, SECONDS)
+
+
+CODE = 0x001000
+ISR = CODE + 0x40
+
+
+def _program_run(src: str, core: str, lazy: bool):
+    """A bare machine of `core` running the assembled `src` at CODE (its last line a branch to
+    itself, patched to CODE's address), INT0's vector at ISR (LDI 7, R2 and a branch to itself),
+    for 200 cycles: its state and the compiled core's count of writes not called attention for."""
+    from emulator.asm import assemble
+    from emulator.run import bare_reset, build_bare
+    r = assemble(src, "t.asm")
+    assert r.errors == []
+    words = list(r.image.sections[0].words)
+    words[-1] = 0x60000000 | (CODE + len(words) - 1)            # BR to itself, at CODE
+    bus, sched, cpu = build_bare(core=core)
+    bare_reset(cpu)
+    if core == "c":
+        cpu.m.set_flag("lazy_attention", int(lazy))
+    for k, w in enumerate(words):
+        bus.poke(CODE + k, w)
+    bus.poke(0x000001, ISR)                                     # INT0's vector
+    bus.poke(ISR, 0x08620007)                                   # LDI 7, R2
+    bus.poke(ISR + 1, 0x60000000 | (ISR + 1))                   # BR to itself
+    cpu.set_reg("sp", RAM1_START + 0x300)
+    cpu.pc = CODE
+    cpu.run(200)
+    skipped = cpu.m.timing_state()["attention_skipped"] if core == "c" else None
+    return (list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions), skipped
+
+
+# an interrupt made takeable by a register write is taken right after it, as the Python core
+# does: GIE set in ST (after IE and IF), a new IF bit (GIE and IE set); RC and RS written, and
+# ST's flags, without a call for attention
+PROGRAMS = {
+    "gie": "\t.text\n\tldi 1, ie\n\tor 1, if\n\tldi 3, rc\n\tldi 4, rs\n\tor 2000h, st\n"
+           "\tldi 5, r0\n\tldi 6, r1\n\tbr $\n",
+    "if": "\t.text\n\tldi 1, ie\n\tor 2000h, st\n\tldi 3, rc\n\tcmpi 0, r0\n\tor 1, if\n"
+          "\tldi 5, r0\n\tldi 6, r1\n\tbr $\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(PROGRAMS))
+def test_an_interrupt_made_takeable_by_a_register_write_is_taken_after_it(name):
+    ref, _ = _program_run(PROGRAMS[name], "python", True)
+    lazy, skipped = _program_run(PROGRAMS[name], "c", True)
+    eager, none = _program_run(PROGRAMS[name], "c", False)
+    assert ref[0][2] == 7 and ref[1] == ISR + 1               # the ISR ran (R2 = 7) and spins
+    assert ref[0][0] == 0 or name == "if"                     # "gie": taken before LDI 5, R0
+    assert lazy == ref and eager == ref
+    assert skipped > 0 and none == 0

@@ -156,7 +156,10 @@ static int tinfo_slow(Machine *m, uint32_t a);
 
 static inline __attribute__((always_inline)) int tinfo(Machine *m, uint32_t a) {
     int pt = m->ptinfo[a >> PAGE_BITS];
-    return pt != -2 ? pt : tinfo_slow(m, a);
+    if (__builtin_expect(pt != -2, 1)) return pt;
+    unsigned k = a & (TINFO_CACHE - 1);       /* a mixed page's address seen before */
+    if (m->tinfo_addr[k] == a && m->ptinfo_mixed[a >> PAGE_BITS]) return m->tinfo_val[k];
+    return tinfo_slow(m, a);
 }
 
 static __attribute__((noinline)) int tinfo_slow(Machine *m, uint32_t a) {

@@ -200,8 +200,8 @@ static __attribute__((noinline)) int tinfo_slow(Machine *m, uint32_t a) {
 static inline __attribute__((always_inline)) void note(Machine *m, uint32_t a, int kind) {
     int ti = tinfo(m, a);
     if (ti >= 0 && m->nacc < 16) {
-        Access x = {a, (uint8_t)kind, (uint8_t)(ti & 1), (int16_t)(ti >> 1)};
-        memcpy(&m->acc[m->nacc++], &x, sizeof x);    /* one 8-byte store */
+        Access *x = &m->acc[m->nacc++];
+        x->addr = a; x->kind = (uint8_t)kind; x->wait = (int16_t)(ti >> 1); x->external = (uint8_t)(ti & 1);
     }
 }
 

@@ -23,6 +23,7 @@
 #define NUM_PAGES ((ADDRESS_MASK + 1) >> PAGE_BITS)
 #define NEVER (((int64_t)1) << 62)
 #define RCACHE 256                      /* region_at's cache (a power of two) */
+#define TINFO_CACHE 64                   /* Machine.tinfo_addr: a power of two */
 
 /* ---- predecoded instructions ------------------------------------------------------------ */
 typedef struct {
@@ -45,7 +46,9 @@ typedef struct {
     uint8_t tbase;     /* timing: InstrTiming.base */
     uint32_t word;
     Opnd o[6];
+    uint8_t pad_[16];  /* to 128 bytes: an op's place in its page is a shift, not a multiply */
 } Op;
+_Static_assert(sizeof(Op) == 128, "Op is 128 bytes (the run loops index pages of them)");
 
 /* ---- memory regions --------------------------------------------------------------------- */
 
@@ -112,6 +115,12 @@ typedef struct {
     int place_one;            /* timing_place_one on (1, the default) or off (set_flag
                                  "place_one": the tests' comparison with the general loops) */
     int64_t place_one_taken;  /* instructions it placed */
+    int64_t slot_floor;       /* no slot lies below this cycle (without the DMA): the cycle a
+                                 timing_jump went to, less 2 (or lower after a timing_sync back);
+                                 the next jump clears from there */
+    int jump_floor;           /* timing_jump clears from slot_floor (1, the default) or from lo
+                                 (set_flag "jump_floor": the tests' comparison) */
+    int64_t jump_floor_taken; /* jumps that cleared less for it */
 } Timing;
 
 /* ---- scheduler -------------------------------------------------------------------------- */
@@ -228,6 +237,9 @@ struct Machine {
     int16_t ptinfo[NUM_PAGES];          /* timing info per page: -2 unknown/mixed, -1 ideal,
                                            else wait << 1 | external (internal: res in RAM map) */
     uint8_t ptinfo_mixed[NUM_PAGES];    /* the page's regions differ in timing: per address */
+    uint32_t tinfo_addr[TINFO_CACHE];   /* those per-address answers kept, direct-mapped by the */
+    int16_t tinfo_val[TINFO_CACHE];     /* address's low bits (tinfo_addr ~0u: none); a cache of
+                                           the regions, cleared with ptinfo (not machine state) */
     Op *dpage[NUM_PAGES];
     int decoded_pages;
     /* timing */
@@ -249,6 +261,8 @@ struct Machine {
     /* predecoder callback and the board (opaque to the CPU part) */
     void *py_predecode;                 /* PyObject* callable(pc, word) -> tuple */
     void *py_event;                     /* PyObject* callable(key): an EV_PYTHON event fired */
+    int64_t py_events;                  /* how many it fired (the run loop's page cache does not
+                                           outlive one: Python may change anything) */
     void *board;
     jmp_buf *fault;
     int warned_pages_init; uint8_t *warned_pages;
@@ -260,6 +274,10 @@ struct Machine {
     int steady_place;                   /* steady_run's direct placement on (1, the default) or
                                            off (set_flag "steady_place": the tests' comparison) */
     int64_t steady_place_taken;         /* instructions it placed */
+    int lazy_attention;                 /* cpu.c wreg calls for attention only when the write may
+                                           matter to the run loops (1, the default) or after every
+                                           write (set_flag "lazy_attention": the tests' comparison) */
+    int64_t attention_skipped;          /* writes it did not call for attention after */
     int c_predecode;                    /* decode.c c_predecode for new addresses (1) or the
                                            Python predecoder (0, the default until emulator.ccore
                                            turns it on: set_flag "c_predecode") */

@@ -165,17 +165,23 @@ static int tinfo_slow(Machine *m, uint32_t a);
 
 static inline __attribute__((always_inline)) int tinfo(Machine *m, uint32_t a) {
     int pt = m->ptinfo[a >> PAGE_BITS];
-    return pt != -2 ? pt : tinfo_slow(m, a);
+    if (__builtin_expect(pt != -2, 1)) return pt;
+    unsigned k = a & (TINFO_CACHE - 1);       /* a mixed page's address seen before */
+    if (m->tinfo_addr[k] == a && m->ptinfo_mixed[a >> PAGE_BITS]) return m->tinfo_val[k];
+    return tinfo_slow(m, a);
 }
 
 static __attribute__((noinline)) int tinfo_slow(Machine *m, uint32_t a) {
     uint32_t p = a >> PAGE_BITS;
+    unsigned k = a & (TINFO_CACHE - 1);
+    if (m->ptinfo_mixed[p] && m->tinfo_addr[k] == a) return m->tinfo_val[k];
     Region *r = region_at(m, a);
     int info;
     if (!r) info = -1;
     else if (r->external) info = (r->wait << 1) | 1;
     else if (a >= PERIPH_START && a <= RAM1_END) info = r->wait << 1;
     else info = -1;
+    if (m->ptinfo_mixed[p]) { m->tinfo_addr[k] = a; m->tinfo_val[k] = (int16_t)info; return info; }
     if (r && r->start <= (p << PAGE_BITS) && (p << PAGE_BITS) + PAGE_MASK <= r->end) {
         m->ptinfo[p] = (int16_t)info;
     } else if (m->ptinfo_mixed[p] == 0) {
@@ -323,8 +329,16 @@ static void refresh_iof(Machine *m) {
     if (m->board) xf_probe(m);
 }
 
+/* wreg calls for attention (the run loops stop, check_interrupts looks again) only when the write
+ * may matter to them (Machine.lazy_attention; 0: after every write): an interrupt newly enabled or
+ * pending (IE/IF bits set, ST's upper bits changed: GIE, RM, the cache's), RPTS ended, RE (the
+ * loops keep it), IOF (the board's pins).  The condition flags, RS and RC the loops read live;
+ * an interrupt no longer enabled or pending was not taken at the last check either. */
 static void wreg(Machine *m, unsigned n, uint32_t v) {
     uint64_t *R = m->r;
+    uint64_t old = R[n];
+    int rpts = m->rpts;
+    int cc = n == 21 && (v & ST_CC);
     if (n == 21) {
         v &= ST_MASK;
         if (v & ST_CC) {
@@ -342,6 +356,13 @@ static void wreg(Machine *m, unsigned n, uint32_t v) {
         R[23] = v | (~m->pins & 0xF);
     } else {
         R[n] = v;
+    }
+    if (m->lazy_attention) {
+        int need;
+        if (n == 21) need = ((old ^ R[21]) & ~(uint64_t)0xFF) || cc || rpts != m->rpts;
+        else if (n == 22 || n == 23) need = (R[n] & ~old) != 0;
+        else need = !(n == 25 || n == 27);
+        if (!need) { m->attention_skipped++; return; }
     }
     attention(m);
 }
@@ -759,11 +780,17 @@ static inline int step_one(Machine *m) {
 
 typedef struct { uint32_t pg; Op *d; int wi; uint64_t *prof; } PageCache;
 
+/* the external fetch's w + 1 bus slots as counts to add to the ring's 8-byte word (w <= 7) */
+static const uint64_t EXT_FETCH_ONES[8] = {
+    0x01ull, 0x0101ull, 0x010101ull, 0x01010101ull, 0x0101010101ull, 0x010101010101ull,
+    0x01010101010101ull, 0x0101010101010101ull,
+};
+
 static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t *cycp, int64_t *insp,
                                                              uint32_t *rep, PageCache *pcache,
                                                              const int profiling) {
     Timing *t = &m->t;
-    int64_t cyc = *cycp, ins = *insp;
+    int64_t cyc = *cycp;
     uint32_t re_ = *rep;
     const int ubf = t->s.untaken_branch_flushes;
     int pre = 0;
@@ -825,10 +852,10 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
                 if (ok) {
                     uint64_t word;
                     memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
-                    word += 0x0101010101010101ull >> (8 * (7 - w));  /* the fetch's w + 1 slots */
+                    word += EXT_FETCH_ONES[w];                     /* the fetch's w + 1 slots */
                     memcpy(t->busy[RES_EXT].cnt + fi, &word, 8);
                     t->ext_hw = fs + w;
-                    t->steady = base == 1 || flush;
+                    if (base != 1 && !flush) t->steady = 0;        /* the shape is left */
                     if (r >= 0) tl_add(&t->busy[r], at);
                     t->d_prev = es - 2; t->r_prev = es - 1; t->e_prev = es; t->ee = ee;
                     BaseSplit bs = timing_retire(t, ee, flush, op->writes, base);
@@ -873,19 +900,30 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         }
         cyc += c;
         m->cycles = cyc;
-        m->instructions = ++ins;
+        m->instructions++;
         RUN_TAIL(m, op, pc, npc, re_, cyc, c);
     }
     m->nacc = 0;
-    *cycp = cyc; *insp = ins; *rep = re_;
+    *cycp = cyc; *insp = m->instructions; *rep = re_;
     return pre;
+}
+
+static __attribute__((noinline)) int steady_run_prof(Machine *m, int64_t *cycp, int64_t *insp,
+                                                     uint32_t *rep, PageCache *pcache) {
+    return steady_run(m, cycp, insp, rep, pcache, 1);
+}
+
+static __attribute__((noinline)) int steady_run_plain(Machine *m, int64_t *cycp, int64_t *insp,
+                                                      uint32_t *rep, PageCache *pcache) {
+    return steady_run(m, cycp, insp, rep, pcache, 0);
 }
 
 /* The lean loop: what step_one does for an ordinary instruction or an RPTS repeat and nothing
  * else (no delay slot, breakpoint, low power or access log: each of those calls for attention,
  * which ends this loop, and step_one takes over).  `timed` is a constant at each call, so there
  * are two copies, with and without the timing model. */
-static inline __attribute__((always_inline)) void lean_loop(Machine *m, const int timed) {
+static inline __attribute__((always_inline)) void lean_loop(Machine *m, const int timed,
+                                                            PageCache *pc_) {
     uint32_t re_ = (m->r[21] & ST_RM) ? (uint32_t)(m->r[26] & ADDRESS_MASK) : 0xFFFFFFFFu;
     Op tmp;
     Timing *t = &m->t;
@@ -893,15 +931,15 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     /* a conditional flushing instruction leaves the canonical pipeline (timing_fast) unless an
      * untaken one flushes too */
     const unsigned cond_flush_slow = t->s.untaken_branch_flushes ? 0 : OPF_COND_FLUSH;
-    PageCache pcache = {0xFFFFFFFFu, NULL, 0, NULL};
+    PageCache pcache = *pc_;
     const int profiling = m->profiling;
     while (cyc < m->limit) {
         /* an instruction fetched from external memory (its page's timing known, ptinfo >= 0
          * with the external bit): the run */
         int ptx = timed ? m->ptinfo[m->pc >> PAGE_BITS] : -1;
         if (timed && ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !t->cache.enabled) {
-            int pre = profiling ? steady_run(m, &cyc, &ins, &re_, &pcache, 1)
-                                : steady_run(m, &cyc, &ins, &re_, &pcache, 0);
+            int pre = profiling ? steady_run_prof(m, &cyc, &ins, &re_, &pcache)
+                                : steady_run_plain(m, &cyc, &ins, &re_, &pcache);
             if (!pre || cyc >= m->limit) continue;
         }
         uint32_t pc = m->pc;
@@ -1005,6 +1043,15 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
         m->instructions = ++ins;
         RUN_TAIL(m, op, pc, npc, re_, cyc, c);
     }
+    *pc_ = pcache;
+}
+
+/* check_interrupts has something to do: an enabled interrupt pending and taken (no delay slot or
+ * RPTS in the way), level-triggered pins sampled first as it does (it samples them again: the
+ * same) */
+static inline __attribute__((always_inline)) int interrupt_due(Machine *m) {
+    if (m->cfg.int_pin_level) m->r[23] |= ~m->pins & 0xF;    /* check_interrupts' first step */
+    return !m->delay && !m->rpts && (m->r[23] & m->r[22] & CPU_INT_MASK) && (m->r[21] & ST_GIE);
 }
 
 /* run until a halt (its H_ code) or until max_cycles more cycles (H_NONE); max_cycles < 0 means
@@ -1019,6 +1066,10 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         m->halt_pending = 0;
         return m->halt_kind;
     }
+    /* the external-fetch run's page (steady_run) kept from one lean loop to the next, until a
+     * Python event (which may change the memory map, the decoded pages or the profile) */
+    PageCache pcache = {0xFFFFFFFFu, NULL, 0, NULL};
+    int64_t py_events = m->py_events;
     for (;;) {
         if (m->halt_pending) {
             int k = m->halt_pending;
@@ -1029,7 +1080,7 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         }
         int64_t nxt = sched_next(&m->s);
         if (nxt <= m->cycles) { fire_due(m); continue; }
-        int taken = check_interrupts(m);
+        int taken = interrupt_due(m) ? check_interrupts(m) : 0;
         if (m->halt_pending) continue;
         if (taken && single) { m->fault = saved; return H_STEPPED; }
         if (m->cycles >= end) { m->fault = saved; return H_NONE; }
@@ -1047,8 +1098,12 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         }
         m->limit = nxt < end ? nxt : end;
         if (!single && !m->breakpoints && !m->delay && !m->lowpower && !m->log_accesses) {
-            if (m->timed) lean_loop(m, 1);
-            else lean_loop(m, 0);
+            if (m->py_events != py_events) {
+                py_events = m->py_events;
+                pcache.pg = 0xFFFFFFFFu;
+            }
+            if (m->timed) lean_loop(m, 1, &pcache);
+            else lean_loop(m, 0, &pcache);
             continue;
         }
         while (m->cycles < m->limit) {

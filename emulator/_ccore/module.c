@@ -42,7 +42,9 @@ static int predecode(Machine *m, uint32_t pc, uint32_t word, Op *out) {
         Py_DECREF(res); PyErr_Print(); return -1;
     }
     memset(out, 0, sizeof *out);
-    out->h = (uint16_t)h; out->cycles = (uint8_t)cycles; out->cond = (uint8_t)cond;
+    /* a handler id past the table runs op_illegal, its last entry (exec_op indexes directly) */
+    out->h = (uint16_t)h > C31_NUM_HANDLERS ? C31_NUM_HANDLERS : (uint16_t)h;
+    out->cycles = (uint8_t)cycles; out->cond = (uint8_t)cond;
     out->flags = (uint8_t)flags; out->uses = (uint8_t)uses; out->writes = (uint8_t)writes;
     out->tbase = (uint8_t)tbase; out->word = word;
     Py_ssize_t n = PyTuple_Size(ops);
@@ -61,6 +63,7 @@ static int predecode(Machine *m, uint32_t pc, uint32_t word, Op *out) {
 static void py_event(Machine *m, int64_t key) {
     PyObject *cb = (PyObject *)m->py_event;
     if (!cb) return;
+    m->py_events++;
     PyObject *res = PyObject_CallFunction(cb, "L", (long long)key);
     if (!res) { PyErr_Print(); return; }
     Py_DECREF(res);
@@ -160,6 +163,7 @@ static int PyMachine_init(PyMachine *self, PyObject *args, PyObject *kw) {
     self->m = m;
     m->steady_block = 1;
     m->steady_place = 1;
+    m->lazy_attention = 1;
     Config *c = &m->cfg;
 #define CI(k) if (get_int(cfg, #k, &c->k) < 0) return -1;
     CI(ovm_all_destinations) CI(int_overflow_z_exact) CI(int_ovm_carry_clear) CI(par_mpy_nz_add)
@@ -170,6 +174,7 @@ static int PyMachine_init(PyMachine *self, PyObject *args, PyObject *kw) {
     if (get_int(cfg, "underflow_exact", &m->fs.underflow_exact) < 0) return -1;
     if (sched_init(&m->s, clock_hz) < 0) { PyErr_NoMemory(); return -1; }
     for (uint32_t p = 0; p < NUM_PAGES; p++) m->ptinfo[p] = -2;
+    memset(m->tinfo_addr, 0xFF, sizeof m->tinfo_addr);
     m->warned_pages = calloc(NUM_PAGES / 8, 1);
     m->pins = 0xF;
     for (int i = 0; i < 4; i++) { m->ack_at[i] = -1; m->low_at[i] = 0; }
@@ -200,6 +205,7 @@ static PyObject *PyMachine_map(PyMachine *self, PyObject *args) {
     m->nregions++;
     memset(m->rcache_key, 0, sizeof m->rcache_key);     /* region_at's cache: the indices moved */
     for (uint32_t p = 0; p < NUM_PAGES; p++) { m->ptinfo[p] = -2; m->ptinfo_mixed[p] = 0; }
+    memset(m->tinfo_addr, 0xFF, sizeof m->tinfo_addr);
     if (kind == RK_PLAIN) {
         if (!lazy)
             for (uint32_t p = r->start >> PAGE_BITS; p <= (r->end >> PAGE_BITS); p++) page_alloc(m, p);
@@ -383,15 +389,17 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
     (void)noargs;
     SELF_M;
     Timing *t = &m->t;
-    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsLsLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
+    return Py_BuildValue("{sLsLsLsLsLsLsLsLsLsLsLsisisLsLsLsLsLsL}", "d_prev", t->d_prev, "r_prev", t->r_prev,
                          "e_prev", t->e_prev, "ee", t->ee, "fetch_after", t->fetch_after,
                          "instructions", t->instructions, "min_lookback", t->min_lookback,
                          "restarts", t->restarts,
                          "hits", t->cache.hits, "misses", t->cache.misses,
                          "last_ext_read_end", t->last_ext_read_end, "sww", t->sww, "wtcnt", t->wtcnt,
                          "place_one_taken", t->place_one_taken,
+                         "jump_floor_taken", t->jump_floor_taken,
                          "steady_block_taken", m->steady_block_taken,
                          "steady_place_taken", m->steady_place_taken,
+                         "attention_skipped", m->attention_skipped,
                          "c_predecoded", m->c_predecoded);
 }
 
@@ -524,8 +532,10 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "xf_in1")) { m->xf_in[1] = v != 0; refresh_iof(m); }
     else if (!strcmp(name, "idle")) m->idle = (int)v;
     else if (!strcmp(name, "place_one")) m->t.place_one = v != 0;
+    else if (!strcmp(name, "jump_floor")) m->t.jump_floor = v != 0;
     else if (!strcmp(name, "steady_block")) m->steady_block = v != 0;
     else if (!strcmp(name, "steady_place")) m->steady_place = v != 0;
+    else if (!strcmp(name, "lazy_attention")) m->lazy_attention = v != 0;
     else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;
     else if (!strcmp(name, "c_predecode_dbcond")) m->c_predecode_dbcond = v != 0;
     else if (board_set_flag(m, name, v)) {}

@@ -1,6 +1,7 @@
 """The firmware on the paper's board run in short steps, twice with one switch flipped, and the
 two ends compared: the fast paths' equality tests (test_timing_steady, test_superblocks,
-test_ccore_place_one, test_ccore_steady_block, test_ccore_steady_place) share these."""
+test_ccore_place_one, test_ccore_steady_block, test_ccore_steady_place, test_ccore_jump_floor,
+test_ccore_lazy_attention, test_ccore_board_paths) share these."""
 from emulator.bus import RAM0_START
 
 
@@ -34,6 +35,19 @@ def flagged_run(flag: str, on: bool, seconds: float, timing: bool = True):
     board.cpu.m.set_flag(flag, int(on))
     return board, run_in_steps(board, seconds, 0.01, lambda cpu: (list(cpu.r), cpu.pc,
                                                                    cpu.cycles, cpu.instructions))
+
+
+def assert_same_runs(on, steps_on, off, steps_off, seconds: float, counters=None) -> None:
+    """Two flagged_run boards the same: the state after every step, the timing model's totals,
+    its state but for `counters` (the switches' own counts, as {name: 0}) when given, and the
+    ends (assert_same_end)."""
+    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
+    assert first is None, f"step {first}"
+    assert len(steps_on) == len(steps_off) > 0
+    assert on.cpu.timing.totals == off.cpu.timing.totals
+    if counters is not None:
+        assert on.cpu.timing.state() | counters == off.cpu.timing.state() | counters
+    assert_same_end(on, off, seconds)
 
 
 def assert_same_end(on, off, seconds: float, profile=lambda cpu: cpu.take_profile()) -> None:

@@ -12,7 +12,7 @@ tests/peripherals/ and test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_end, firmware_board, run_in_steps
+from tests.emulator.boardruns import assert_same_runs, firmware_board, run_in_steps
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -41,10 +41,7 @@ def test_firmware_on_the_board_same_with_and_without_the_fast_path(flag):
     # at least once for each character the PC received
     taken = _switches(on)[f"{flag}_taken"] - built_on
     assert taken >= len(on.result(SECONDS).serial["uart1"]) > 0
-    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
-    assert first is None, f"step {first}"
-    assert on.cpu.timing.totals == off.cpu.timing.totals
-    assert_same_end(on, off, SECONDS)
+    assert_same_runs(on, steps_on, off, steps_off, SECONDS)
 
 
 @pytest.mark.parametrize("on", [True, False])

@@ -8,7 +8,7 @@ Python core, the reference, in test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_end, flagged_run
+from tests.emulator.boardruns import assert_same_runs, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -23,8 +23,4 @@ def test_firmware_on_the_board_same_with_and_without_the_jump_floor():
     taken_on = on.cpu.timing.state()["jump_floor_taken"]
     assert off.cpu.timing.state()["jump_floor_taken"] == 0
     assert taken_on > 100                  # the firmware wakes from IDLE about 900 times a second
-    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
-    assert first is None, f"step {first}"
-    assert on.cpu.timing.totals == off.cpu.timing.totals
-    assert on.cpu.timing.state() | COUNTERS == off.cpu.timing.state() | COUNTERS
-    assert_same_end(on, off, SECONDS)
+    assert_same_runs(on, steps_on, off, steps_off, SECONDS, COUNTERS)

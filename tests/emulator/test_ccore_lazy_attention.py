@@ -10,7 +10,7 @@ import pytest
 
 from emulator import ccore
 from emulator.bus import RAM1_START
-from tests.emulator.boardruns import assert_same_end, flagged_run
+from tests.emulator.boardruns import assert_same_runs, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -26,11 +26,7 @@ def test_firmware_on_the_board_same_with_and_without_lazy_attention():
     # about 1000 interrupts a second, each restoring RS and RC (and ST with its upper bits as
     # they were)
     assert on.cpu.timing.state()["attention_skipped"] > 1000
-    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
-    assert first is None, f"step {first}"
-    assert on.cpu.timing.totals == off.cpu.timing.totals
-    assert on.cpu.timing.state() | COUNTERS == off.cpu.timing.state() | COUNTERS
-    assert_same_end(on, off, SECONDS)
+    assert_same_runs(on, steps_on, off, steps_off, SECONDS, COUNTERS)
 
 
 CODE = 0x001000

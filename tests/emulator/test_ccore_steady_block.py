@@ -7,7 +7,7 @@ reference, in test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_end, flagged_run
+from tests.emulator.boardruns import assert_same_runs, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -25,9 +25,5 @@ def test_firmware_on_the_board_same_with_and_without_the_external_fetch_run():
     taken_on = on.cpu.timing.state()["steady_block_taken"]
     assert off.cpu.timing.state()["steady_block_taken"] == 0
     assert taken_on > 0.5 * on.cpu.instructions             # the firmware's straight line
-    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
-    assert first is None, f"step {first}"
-    assert on.cpu.timing.totals == off.cpu.timing.totals
     counters = {"steady_block_taken": 0, "steady_place_taken": 0}   # its direct placement too
-    assert on.cpu.timing.state() | counters == off.cpu.timing.state() | counters
-    assert_same_end(on, off, SECONDS)
+    assert_same_runs(on, steps_on, off, steps_off, SECONDS, counters)

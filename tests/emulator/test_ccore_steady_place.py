@@ -8,7 +8,7 @@ test_ccore_lockstep_programs.py's board run.)"""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_end, flagged_run
+from tests.emulator.boardruns import assert_same_runs, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
@@ -27,9 +27,5 @@ def test_firmware_on_the_board_same_with_and_without_the_direct_placement():
     taken_on = on.cpu.timing.state()["steady_place_taken"]
     assert off.cpu.timing.state()["steady_place_taken"] == 0
     assert taken_on > 0.001 * on.cpu.instructions      # the device accesses and their neighbours
-    first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)
-    assert first is None, f"step {first}"
-    assert on.cpu.timing.totals == off.cpu.timing.totals
     # the same placements either way, so the same count of timing_place_one's
-    assert on.cpu.timing.state() | COUNTERS == off.cpu.timing.state() | COUNTERS
-    assert_same_end(on, off, SECONDS)
+    assert_same_runs(on, steps_on, off, steps_off, SECONDS, COUNTERS)

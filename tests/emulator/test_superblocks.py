@@ -377,16 +377,23 @@ def test_timed_switches_on_bench_kernels(switch, kind, waits):
     assert out[0][0] == "idle"
 
 
-def test_quiet_register_writes_untimed_board():
-    """QUIET_REGISTER_WRITES in the untimed loop: the firmware on the board the same both ways."""
+def _untimed_board_both_ways(switch: str):
+    """The firmware on the untimed Python board, 0.4 s in 20 ms steps, with the CPU attribute
+    `switch` on and off: the same after every step and at the end; the board with it on."""
     ends = []
     for on in (True, False):
         board = firmware_board("python", False)
-        board.cpu.quiet_wreg = on
+        setattr(board.cpu, switch, on)
         ends.append((board, run_in_steps(board, 0.4, 0.02, _state)))
     (on, s_on), (off, s_off) = ends
     assert s_on == s_off
     assert_same_end(on, off, 0.4, profile=_profile_items)
+    return on
+
+
+def test_quiet_register_writes_untimed_board():
+    """QUIET_REGISTER_WRITES in the untimed loop: the firmware on the board the same both ways."""
+    _untimed_board_both_ways("quiet_wreg")
 
 
 # -- traces (TRACES): guarded exits and self-modifying code ------------------------------------
@@ -453,14 +460,7 @@ def test_trace_guards_exit_both_ways_and_follow_stored_code(timing):
 def test_untimed_traces_same_both_ways():
     """Traces in the untimed loop: the firmware on the board (0.4 s in 20 ms steps), PROGRAM run
     whole and in runs of 5 cycles, and GUARDS: the same with traces and without."""
-    ends = []
-    for on in (True, False):
-        board = firmware_board("python", False)
-        board.cpu.traces = on
-        ends.append((board, run_in_steps(board, 0.4, 0.02, _state)))
-    (on, s_on), (off, s_off) = ends
-    assert s_on == s_off
-    assert_same_end(on, off, 0.4, profile=_profile_items)
+    on = _untimed_board_both_ways("traces")
     assert on.cpu.block_instructions > 0.3 * on.cpu.instructions
     for chunk in (None, 5):
         on, r_on, s_on = _program(True, False, 0, chunk, "traces")

@@ -274,6 +274,10 @@ struct Machine {
     int steady_place;                   /* steady_run's direct placement on (1, the default) or
                                            off (set_flag "steady_place": the tests' comparison) */
     int64_t steady_place_taken;         /* instructions it placed */
+    int steady_ext;                     /* steady_run's placement of a device access from the
+                                           steady shape on (1, the default) or off (set_flag
+                                           "steady_ext": the tests' comparison) */
+    int64_t steady_ext_taken;           /* instructions it placed */
     int lazy_attention;                 /* cpu.c wreg calls for attention only when the write may
                                            matter to the run loops (1, the default) or after every
                                            write (set_flag "lazy_attention": the tests' comparison) */

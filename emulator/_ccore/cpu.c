@@ -786,6 +786,54 @@ static const uint64_t EXT_FETCH_ONES[8] = {
     0x01010101010101ull, 0x0101010101010101ull,
 };
 
+/* An external (device) data access by an instruction fetched in the steady shape with
+ * t->steady set (nothing taken on the external bus from fs = ee - 2 on, no register stall, the
+ * caller checked): timing_place_one's arithmetic for this case without its searches.  The fetch
+ * takes fs .. fs + w, D starts at fs + w + 1, R at r_start = ee + w; the bus is free from
+ * fs + w + 1 on, so a read's slots start at r_start and a write's at e_start (first fit finds
+ * them there); -1 before changing anything when a shape is not covered.  Not inlined: inline,
+ * it made the steady loop's own code longer (callgrind).  Machine.steady_ext 0 turns it off
+ * (tests/emulator/test_ccore_steady_ext.py compares). */
+static __attribute__((noinline)) int64_t steady_ext_place(
+        Timing *t, int base, int flush, int writes, int w, int64_t cyc, const Access *x) {
+    int64_t fs = cyc - 2;
+    int64_t r_start = cyc + w;
+    int64_t e_start, ee, xs;
+    int xn, xextra = 0, wx;
+    int64_t x_end = 0;
+    if (x->wait >= 32) return -1;
+    wx = t->wtab[x->wait];
+    if (x->kind == ACC_READ) {
+        xn = EXT_READ_CYCLES + wx;
+        if (xn > 8) return -1;
+        xs = r_start;
+        x_end = xs + wx;
+        e_start = x_end + 1;                       /* > ee + 1 */
+        ee = e_start + base - 1;
+    } else {
+        xn = EXT_WRITE_CYCLES + wx;
+        if (xn + 1 > 8) return -1;
+        e_start = cyc + w + 1;
+        ee = e_start + base - 1;
+        xs = e_start;
+        int64_t dur = xn;
+        if (xs == t->last_ext_read_end + 1) {
+            /* SPRU031 9 (timing_place): a write right after a read takes three cycles */
+            xextra = 1;
+            dur = EXT_WRITE_AFTER_READ_CYCLES + wx;
+        }
+        int64_t end = xs + dur - (t->s.posted_write_tail ? 2 : 1);
+        if (end > ee) ee = end;
+    }
+    if (((size_t)xs & (TL_SIZE - 1)) + 8 > TL_SIZE) return -1;
+    if (-2 < t->min_lookback) t->min_lookback = -2;   /* fs - ee */
+    t->dma_delay = 0;
+    t->last_cache = 0;
+    ext_take(t, fs, w + 1);
+    ext_commit(t, xs, xn, xextra, x->kind == ACC_READ, x_end);
+    return place_finish(t, base, flush, writes, fs + w + 1, r_start, e_start, ee, 0, w + wx);
+}
+
 static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t *cycp, int64_t *insp,
                                                              uint32_t *rep, PageCache *pcache,
                                                              const int profiling) {
@@ -842,8 +890,17 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
                 int ok = 1;
                 if (nd) {
                     const Access *x = &m->acc[1];
-                    if (x->external) ok = 0;
-                    else {
+                    if (x->external) {
+                        ok = 0;
+                        if (m->steady_ext && m->steady_place && t->place_one) {
+                            /* the direct placement below, this case's part without searches */
+                            c = steady_ext_place(t, base, flush, op->writes, w, cyc, x);
+                            if (c >= 0) {
+                                t->place_one_taken++; m->steady_place_taken++;
+                                m->steady_ext_taken++;
+                            }
+                        }
+                    } else {
                         r = block_of(x->addr);
                         at = x->kind == ACC_READ ? es - 1 : es;        /* r_start, e_start */
                         if (r >= 0 && tl_count(&t->busy[r], at) >= t->capacity[r]) ok = 0;

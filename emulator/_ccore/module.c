@@ -163,6 +163,7 @@ static int PyMachine_init(PyMachine *self, PyObject *args, PyObject *kw) {
     self->m = m;
     m->steady_block = 1;
     m->steady_place = 1;
+    m->steady_ext = 1;
     m->lazy_attention = 1;
     Config *c = &m->cfg;
 #define CI(k) if (get_int(cfg, #k, &c->k) < 0) return -1;
@@ -403,6 +404,14 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
                          "c_predecoded", m->c_predecoded);
 }
 
+/* the count of steady_run's device-access placements from the steady shape (set_flag
+ * "steady_ext"); kept out of timing_state, which is the same with it on and off */
+static PyObject *PyMachine_steady_ext_taken(PyMachine *self, PyObject *noargs) {
+    (void)noargs;
+    SELF_M;
+    return PyLong_FromLongLong(m->steady_ext_taken);
+}
+
 static PyObject *PyMachine_reports(PyMachine *self, PyObject *noargs) {
     (void)noargs;
     SELF_M;
@@ -535,6 +544,7 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "jump_floor")) m->t.jump_floor = v != 0;
     else if (!strcmp(name, "steady_block")) m->steady_block = v != 0;
     else if (!strcmp(name, "steady_place")) m->steady_place = v != 0;
+    else if (!strcmp(name, "steady_ext")) m->steady_ext = v != 0;
     else if (!strcmp(name, "lazy_attention")) m->lazy_attention = v != 0;
     else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;
     else if (!strcmp(name, "c_predecode_dbcond")) m->c_predecode_dbcond = v != 0;
@@ -1116,6 +1126,7 @@ static PyMethodDef PyMachine_methods[] = {
     {"timing_totals", (PyCFunction)PyMachine_timing_totals, METH_NOARGS, NULL},
     {"last_causes", (PyCFunction)PyMachine_last_causes, METH_NOARGS, NULL},
     {"timing_state", (PyCFunction)PyMachine_timing_state, METH_NOARGS, NULL},
+    {"steady_ext_taken", (PyCFunction)PyMachine_steady_ext_taken, METH_NOARGS, NULL},
     {"reports", (PyCFunction)PyMachine_reports, METH_NOARGS, NULL},
     {"take_log", (PyCFunction)PyMachine_take_log, METH_NOARGS, NULL},
     {"take_log_bytes", (PyCFunction)PyMachine_take_log_bytes, METH_NOARGS, NULL},

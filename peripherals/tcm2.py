@@ -228,11 +228,10 @@ class Tcm2:
         if not nums:
             return []
         self._k += len(nums)
-        samples = nums                      # (their count is what the block's arrays follow)
         s = self.spec
         ts = np.array(ts_list)
         # drawn for every word, faults or not (a stream gives the same numbers however cut)
-        noise = self._rng.normal(size=(len(samples), 5))
+        noise = self._rng.normal(size=(len(nums), 5))
         # (a block may reach past the run's end, onto a trace's last rows, where a repeated time
         # makes 0/0: those words are NaN and never sent, as they would not be made at all)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -249,7 +248,7 @@ class Tcm2:
             v[name + "_list"] = v[name].tolist()
         faults = s.fault != "none"
         plain, heading, pitch_i, roll_i, temp, err = self._plain_words(v, noise) \
-            if WORDS_AT_ONCE else ([False] * len(samples),) + (None,) * 5
+            if WORDS_AT_ONCE else ([False] * len(nums),) + (None,) * 5
         b_list = v["b_list"]
         out = []
         send_den = den * d

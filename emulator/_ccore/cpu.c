@@ -173,8 +173,7 @@ static inline __attribute__((always_inline)) int tinfo(Machine *m, uint32_t a) {
 
 static __attribute__((noinline)) int tinfo_slow(Machine *m, uint32_t a) {
     uint32_t p = a >> PAGE_BITS;
-    unsigned k = a & (TINFO_CACHE - 1);
-    if (m->ptinfo_mixed[p] && m->tinfo_addr[k] == a) return m->tinfo_val[k];
+    unsigned k = a & (TINFO_CACHE - 1);       /* (tinfo, its one caller, looked there first) */
     Region *r = region_at(m, a);
     int info;
     if (!r) info = -1;
@@ -491,12 +490,18 @@ static void logentry(Machine *m, int kind, int bit, int64_t before, int64_t afte
     e->match = match;
 }
 
-static int check_interrupts(Machine *m) {
+/* check_interrupts has something to do: the level-triggered pins sampled, then an enabled
+ * interrupt pending and GIE set, with no delay slot or RPTS in the way */
+static inline __attribute__((always_inline)) int interrupt_due(Machine *m) {
     uint64_t *R = m->r;
     if (m->cfg.int_pin_level) R[23] |= ~m->pins & 0xF;
-    if (m->delay || m->rpts) return 0;
+    return !m->delay && !m->rpts && (R[23] & R[22] & CPU_INT_MASK) && (R[21] & ST_GIE);
+}
+
+/* take the lowest pending enabled interrupt (interrupt_due said there is one) */
+static __attribute__((noinline)) int take_interrupt(Machine *m) {
+    uint64_t *R = m->r;
     uint64_t pend = R[23] & R[22] & CPU_INT_MASK;
-    if (!pend || !(R[21] & ST_GIE)) return 0;
     int bit = __builtin_ctzll(pend);
     R[23] &= ~((uint64_t)1 << bit);
     if (m->cfg.int_pin_level && bit < 4 && !((m->pins >> bit) & 1)) {
@@ -530,6 +535,11 @@ static int check_interrupts(Machine *m) {
     }
     logentry(m, LG_INTERRUPT, bit, before, m->cycles, entry, match);
     return 1;
+}
+
+/* take a pending interrupt when one is due; 1 when taken (emulator.cpu CPU._check_interrupts) */
+static inline __attribute__((always_inline)) int check_interrupts(Machine *m) {
+    return interrupt_due(m) ? take_interrupt(m) : 0;
 }
 
 static void cpu_set_pin(Machine *m, int n, int level) {
@@ -1103,14 +1113,6 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
     *pc_ = pcache;
 }
 
-/* check_interrupts has something to do: an enabled interrupt pending and taken (no delay slot or
- * RPTS in the way), level-triggered pins sampled first as it does (it samples them again: the
- * same) */
-static inline __attribute__((always_inline)) int interrupt_due(Machine *m) {
-    if (m->cfg.int_pin_level) m->r[23] |= ~m->pins & 0xF;    /* check_interrupts' first step */
-    return !m->delay && !m->rpts && (m->r[23] & m->r[22] & CPU_INT_MASK) && (m->r[21] & ST_GIE);
-}
-
 /* run until a halt (its H_ code) or until max_cycles more cycles (H_NONE); max_cycles < 0 means
  * no limit (emulator.cpu CPU.run) */
 static int cpu_run(Machine *m, int64_t max_cycles, int single) {
@@ -1137,7 +1139,7 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
         }
         int64_t nxt = sched_next(&m->s);
         if (nxt <= m->cycles) { fire_due(m); continue; }
-        int taken = interrupt_due(m) ? check_interrupts(m) : 0;
+        int taken = check_interrupts(m);
         if (m->halt_pending) continue;
         if (taken && single) { m->fault = saved; return H_STEPPED; }
         if (m->cycles >= end) { m->fault = saved; return H_NONE; }

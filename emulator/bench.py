@@ -23,6 +23,10 @@ from .bus import RAM0_START, RAM1_START
 #: of emulated RAM and minutes on the Python core; our choice)
 MAX_ITERATIONS = 10_000_000
 MAX_RUNS = 1000
+#: --iterations' default per core (our choice): the compiled core's runs last tens of
+#: milliseconds (at 40,000 the timed float loop ran 1.2 ms, and its figure moved by a tenth with
+#: the machine), the Python core's about a second
+DEFAULT_ITERATIONS = {"c": 1_000_000, "python": 40_000}
 
 INT_LOOP = """
         .text
@@ -123,7 +127,11 @@ def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="python -m emulator bench")
     add_option(p)
     p.add_argument("--runs", type=int, default=5)
-    p.add_argument("--iterations", type=int, default=40_000)
+    p.add_argument("--iterations", type=int, default=None,
+                   help="integer-loop iterations per run (the float loop's RC is a sixth, the "
+                        "external-memory one's a quarter; default: "
+                        + ", ".join(f"{n:,} on the {c} core" for c, n in DEFAULT_ITERATIONS.items())
+                        + ")")
     p.add_argument("--timing", choices=("off", "on", "both"), default="both",
                    help="without the timing model, with it, or both (default)")
     args = p.parse_args(argv)
@@ -132,6 +140,8 @@ def main(argv: list[str]) -> int:
     except CoreError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if args.iterations is None:
+        args.iterations = DEFAULT_ITERATIONS[core]
     if not 1 <= args.runs <= MAX_RUNS or not 6 <= args.iterations <= MAX_ITERATIONS:
         print(f"error: bench: --runs must be 1..{MAX_RUNS} and --iterations 6..{MAX_ITERATIONS:,}",
               file=sys.stderr)

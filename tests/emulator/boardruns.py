@@ -1,7 +1,6 @@
 """The firmware on the paper's board run in short steps, twice with one switch flipped, and the
 two ends compared: the fast paths' equality tests (test_timing_steady, test_superblocks,
-test_ccore_place_one, test_ccore_steady_block, test_ccore_steady_place, test_ccore_jump_floor,
-test_ccore_lazy_attention, test_ccore_board_paths) share these."""
+test_ccore_switches) share these."""
 from emulator.bus import RAM0_START
 
 
@@ -28,17 +27,8 @@ def run_in_steps(board, seconds: float, step_s: float, state) -> list:
     return steps
 
 
-def flagged_run(flag: str, on: bool, seconds: float, timing: bool = True):
-    """The compiled core's board with set_flag(flag, on), run to `seconds` in 10 ms steps:
-    (board, the registers, PC, cycles and instructions after each step)."""
-    board = firmware_board("c", timing=timing)
-    board.cpu.m.set_flag(flag, int(on))
-    return board, run_in_steps(board, seconds, 0.01, lambda cpu: (list(cpu.r), cpu.pc,
-                                                                   cpu.cycles, cpu.instructions))
-
-
 def assert_same_runs(on, steps_on, off, steps_off, seconds: float, counters=None) -> None:
-    """Two flagged_run boards the same: the state after every step, the timing model's totals,
+    """Two boards run the same way (run_in_steps) the same: the state after every step, the timing model's totals,
     its state but for `counters` (the switches' own counts, as {name: 0}) when given, and the
     ends (assert_same_end)."""
     first = next((i for i, (a, b) in enumerate(zip(steps_on, steps_off)) if a != b), None)

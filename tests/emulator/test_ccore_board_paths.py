@@ -1,47 +1,16 @@
-"""The compiled devices' fast paths against the general code they stand for, on the firmware's
-board (emulator/_ccore/devices.c):
-  line_walk    the receivers' walks on a serial line without a break (rx_hunt, line_levels_at:
-               the data waveform alone, one index walking forward) instead of the general
-               searches over both waveforms (line_find_at, line_level_at);
-  host_check   a host end's receiver queues one event a character (the finish; its start-bit
-               check runs in host_catch_up when due) instead of a check event and a finish event.
-Run in 10 ms steps with one switched off and on, the board must give the same registers, cycles
-and instructions after every step, the same budget log, profile, RAM and host bytes; and the path
-must be taken.  (The general code is checked against the Python core, the reference, in
-tests/peripherals/ and test_ccore_lockstep_programs.py's board run.)"""
+"""The compiled devices' fast paths (emulator/_ccore/devices.c), beyond the firmware's board run
+with each switched on and off (test_ccore_switches.py): a host end's false start with host_check
+on and off against the Python core, and the host ends' tick-to-seconds division."""
 import pytest
 
 from emulator import ccore
-from tests.emulator.boardruns import assert_same_runs, firmware_board, run_in_steps
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
 
-SECONDS = 1.5
-
 
 def _switches(board) -> dict:
     return board.cpu.m.board_device_state("switches", 0)
-
-
-def _run(flag: str, on: bool):
-    """(board, the path's count while building it, the state after each 10 ms step)"""
-    board = firmware_board("c")
-    board.cpu.m.set_flag(flag, int(on))
-    built = _switches(board)[f"{flag}_taken"]
-    return board, built, run_in_steps(board, SECONDS, 0.01, lambda cpu: (
-        list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions))
-
-
-@pytest.mark.parametrize("flag", ["line_walk", "host_check"])
-def test_firmware_on_the_board_same_with_and_without_the_fast_path(flag):
-    on, built_on, steps_on = _run(flag, True)
-    off, built_off, steps_off = _run(flag, False)
-    assert _switches(off)[flag] == 0 and _switches(off)[f"{flag}_taken"] == built_off
-    # at least once for each character the PC received
-    taken = _switches(on)[f"{flag}_taken"] - built_on
-    assert taken >= len(on.result(SECONDS).serial["uart1"]) > 0
-    assert_same_runs(on, steps_on, off, steps_off, SECONDS)
 
 
 @pytest.mark.parametrize("on", [True, False])

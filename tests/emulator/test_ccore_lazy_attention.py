@@ -1,33 +1,15 @@
 """The compiled core's register writes calling for attention only when they may matter to the run
-loops (emulator/_ccore/cpu.c wreg: the condition flags, RS and RC, an interrupt disabled or
-cleared do not stop the loops; GIE, RM, the cache bits, new IE/IF bits, RE and IOF do): the
-firmware on the board, whose interrupt routines save and restore ST, RS, RE and RC and clear IF
-bits, run in 10 ms steps with it on and off, must give the same registers, cycles and
-instructions after every step, the same model totals, budget log, profile, RAM and host bytes;
-and it must be taken.  (The run loops are checked against the Python core, the reference, in
-test_ccore_lockstep_programs.py's board run.)"""
+loops (emulator/_ccore/cpu.c wreg, set_flag "lazy_attention"): programs in which a register write
+makes an interrupt takeable, against the Python core, the reference.  (The firmware on the board
+with the switch on and off: test_ccore_switches.py; a board run alone would not catch a write
+that should have stopped the loop.)"""
 import pytest
 
 from emulator import ccore
 from emulator.bus import RAM1_START
-from tests.emulator.boardruns import assert_same_runs, flagged_run
 
 pytestmark = pytest.mark.skipif(ccore.extension() is None,
                                 reason=f"compiled core: {ccore.unavailable_reason()}")
-
-SECONDS = 1.0
-COUNTERS = {"attention_skipped": 0}
-
-
-def test_firmware_on_the_board_same_with_and_without_lazy_attention():
-    on, steps_on = flagged_run("lazy_attention", True, SECONDS)
-    off, steps_off = flagged_run("lazy_attention", False, SECONDS)
-    assert off.cpu.timing.state()["attention_skipped"] == 0
-    # about 1000 interrupts a second, each restoring RS and RC (and ST with its upper bits as
-    # they were)
-    assert on.cpu.timing.state()["attention_skipped"] > 1000
-    assert_same_runs(on, steps_on, off, steps_off, SECONDS, COUNTERS)
-
 
 CODE = 0x001000
 ISR = CODE + 0x40

@@ -4,6 +4,7 @@ PY      ?= python3.11
 VENV    := .venv
 PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
+PGO     := $(VENV)/.pgo
 # make bench: emulated seconds of the default trace per real-time-factor run (empty: the whole
 # trace, the default run's length), and the run count (the Python core's board runs are shorter:
 # it is the slow reference); the long trace's folder
@@ -24,9 +25,17 @@ $(STAMP): pyproject.toml setup.py $(wildcard emulator/_ccore/*.c emulator/_ccore
 	$(PYTHON) -m pip install --quiet -e '.[test]'
 	@touch $(STAMP)
 
+# The compiled core rebuilt with GCC's profile-guided optimisation (frontend/pgo.py: a training
+# run, then the optimised module replaces the plain one only if its results are the same bytes;
+# without GCC or on any failure it says so and the plain one stays). The commands that run the
+# board for their figures or outputs use it; `make test` does not wait for it.
+$(PGO): $(STAMP)
+	$(PYTHON) -m frontend.pgo
+	@touch $(PGO)
+
 # The default board run: the paper's board, the firmware (built when stale), the default trace,
 # results in out/ (see README.md "What make run shows").
-run: $(STAMP)
+run: $(PGO)
 	$(PYTHON) -m emulator run
 
 # on every core when pytest-xdist is there (the test extra brings it), a test file per worker
@@ -37,7 +46,7 @@ test: $(STAMP)
 # factor on the default trace with and without the timing model (emulated seconds per wall
 # second, median of several runs), then the 10-minute static trace's factor and peak memory
 # (the Python core: its first BENCH_PY_STATIC_SECONDS).
-bench: $(STAMP) $(BENCH_DIR)/static600.csv.gz
+bench: $(PGO) $(BENCH_DIR)/static600.csv.gz
 	@for core in $$($(PYTHON) -m emulator.core); do \
 	  if [ $$core = c ]; then s=$(BENCH_SECONDS); r=$(BENCH_RUNS); st=600; \
 	  else s=$(BENCH_PY_SECONDS); r=1; st=$(BENCH_PY_STATIC_SECONDS); fi; \
@@ -54,7 +63,7 @@ $(BENCH_DIR)/static600.csv.gz: $(STAMP)
 
 # The paper's drift experiment's length end to end: a 3-hour static trace read, run and its
 # outputs written (wall time and peak memory; the trace, 190 MB, is made once: a few minutes)
-bench-long: $(STAMP) $(BENCH_DIR)/static10800.csv.gz
+bench-long: $(PGO) $(BENCH_DIR)/static10800.csv.gz
 	$(PYTHON) -m emulator run --wall --trace $(BENCH_DIR)/static10800.csv.gz --out $(BENCH_DIR)/out-3h
 
 $(BENCH_DIR)/static10800.csv.gz: $(STAMP)
@@ -68,13 +77,13 @@ traces: $(STAMP)
 	$(PYTHON) -m traces standard
 
 # compare the board's output with the golden files (traces/golden/)
-golden: $(STAMP)
+golden: $(PGO)
 	$(PYTHON) -m emulator golden check
 
 # roll/pitch RMS of the firmware's two estimators (emulated) and of the nav extra's libraries
 # (vqf, ahrs, imufusion: `make nav-extra`; without them the table says which are missing) on
 # every standard trace, with each estimator's median and worst tick cycles
-navbench: $(STAMP)
+navbench: $(PGO)
 	$(PYTHON) -m frontend.navbench
 
 # vqf, ahrs and imufusion for `make navbench`

@@ -93,13 +93,11 @@ def tables(owner: str) -> str:
 
 @_piece
 def profile() -> str:
-    """The profile: cycles by address."""
+    """The profile: cycles by address (dict.get: a bytecode fewer than adding in place under a
+    KeyError guard, and as fast)."""
     return _fill("""
         if prof is not None:
-            try:
-                prof[pc] += c
-            except KeyError:
-                prof[pc] = c
+            prof[pc] = prof.get(pc, 0) + c
         """)
 
 

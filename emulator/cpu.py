@@ -806,6 +806,7 @@ class CPU:
         return limit
 
     _timed = _loops.method("_timed", globals())
+    _rptb_end = _loops.method("_rptb_end", globals())
 
     def _rpts_nops(self, limit: int) -> bool:
         """RPTS of a plain NOP (no operand), after its one fetch: each repeat costs one cycle and
@@ -905,15 +906,8 @@ class CPU:
             self.profile[pc] = self.profile.get(pc, 0) + c
         self.cycles += c
         self.instructions += 1
-        r = self.r
-        if r[REG_ST] & ST_RM and pc == (r[REG_RE] & ADDRESS_MASK) and npc == pc + 1:
-            rc = (r[REG_RC] - 1) & M32
-            r[REG_RC] = rc
-            if rc < 0x80000000:
-                npc = r[REG_RS] & ADDRESS_MASK
-            else:
-                r[REG_ST] &= ~ST_RM
-                self._rpts = False
+        if self.r[REG_ST] & ST_RM:
+            npc = self._rptb_end(pc, npc)
         if slot:
             # the delayed branch's own handler set _delay = 3; each slot counts down
             self._delay -= 1

@@ -101,10 +101,16 @@ def profile() -> str:
         """)
 
 
+#: the block end's test with the live registers: a repeat (RPTB, or RPTS, which repeats a block
+#: of one: RS = RE) is on, the instruction at pc is its last and it did not branch
+LIVE_END = "r[$REG_ST] & $ST_RM and pc == r[$REG_RE] & $ADDRESS_MASK and npc == pc + 1"
+
+
 @_piece
-def rptb_count(back: bool = False) -> str:
-    """RPTB's end (SPRU031 7.2): RC counts down; while it stays >= 0 the block goes back to RS,
-    else the repeat mode (ST.RM) ends; `back`: note the jump back in a local."""
+def rptb_count(back: bool = False, done: str = "re_ = re1 = -5") -> str:
+    """The repeat's end (SPRU031 7.2): RC counts down; while it stays >= 0 the block goes back to
+    RS, else the repeat mode (ST.RM) ends and `done` runs (the hot loops: no block end to look
+    for); `back`: note the jump back in a local."""
     return _fill("""
         rc = (r[$REG_RC] - 1) & $M32
         r[$REG_RC] = rc
@@ -113,8 +119,8 @@ def rptb_count(back: bool = False) -> str:
             {back}
         else:
             r[$REG_ST] &= ~$ST_RM
-            re_ = re1 = -5
-        """, back="back = True" if back else "")
+            {done}
+        """, back="back = True" if back else "", done=done)
 
 
 @_piece
@@ -140,13 +146,13 @@ def block_end(next_known: bool = False, back: bool = False, also: str = "") -> s
             # called for attention it may have written ST/RS/RE/RC: then the live
             # registers decide
             {back}
-            if lim[0] or r[$REG_ST] & $ST_RM and pc == r[$REG_RE] & $ADDRESS_MASK{live}:
+            if lim[0] or {live}:
                 @rptb_count(back={back_arg})
             if not lim[0]:
                 # a call for attention: go on here when run() would come straight back
                 @resume(also={also})
         """, test="pc == re_" if next_known else "npc == re1 and pc == re_",
-                 live="" if next_known else " and npc == pc + 1",
+                 live=LIVE_END.replace(" and npc == pc + 1", "") if next_known else LIVE_END,
                  back="back = False" if back else "", back_arg=repr(back), also=repr(also))
 
 
@@ -808,7 +814,17 @@ def _timed(self, limit: int) -> None:
             model.note_steady(s_n, s_base, s_branch, s_wait)
 '''
 
-TEMPLATES = {"_fast": FAST, "_timed": TIMED}
+RPTB_END = '''
+def _rptb_end(self, pc: int, npc: int) -> int:
+    """The block end of `_step` (the careful path) after the instruction at `pc` whose next PC is
+    `npc`: the next PC (RS when the repeat goes back); the repeat's end ends RPTS too."""
+    r = self.r
+    if ''' + LIVE_END + ''':
+        @rptb_count(done="self._rpts = False")
+    return npc
+'''
+
+TEMPLATES = {"_fast": FAST, "_timed": TIMED, "_rptb_end": RPTB_END}
 
 _MACRO = re.compile(r"( *)@(\w+)\((.*)\)")
 

@@ -13,9 +13,10 @@ per-instruction path (`CPU._resume`, `CPU._block_end`, `CPU._blk_index`).
 The templates are Python source in which a line `@name(key=value, ...)` stands for the piece
 `name` (a function below returning source text) with those arguments, indented as that line;
 pieces may use pieces.  A piece may end inside an open block (block_end's `if`): the template's
-lines after it, indented one step deeper than the `@` line, go on in that block.  `$NAME` is a
-constant of cpu.py's namespace (a register number or a mask, written as its value: the compiler
-folds it as it folded the literals the loops had before).
+lines after it, indented one step deeper than the `@` line, go on in that block.  `$NAME` is one
+of CONSTANTS (a register number or a mask of emulator.isa and emulator.bus, written as its value:
+the compiler folds it as it folded the literals the loops had before).  The names the loops use
+at run time are cpu.py's: they are compiled in its namespace.
 
 Reading the result: `python -m emulator.loops [_fast|_timed]` prints the generated source; the
 functions' code names it `<emulator.loops CPU._timed ...>` and the source is in `linecache`, so a
@@ -29,11 +30,16 @@ import string
 import sys
 import textwrap
 
-#: the constants the templates name ($NAME), taken from cpu.py's namespace when a loop is built
-CONSTANTS = ("REG_ST", "REG_RS", "REG_RE", "REG_RC", "ST_RM", "ADDRESS_MASK", "M32")
+from .bus import ADDRESS_MASK, WORD_MASK
+from .isa import REG_RC, REG_RE, REG_RS, REG_ST, ST_RM
+
 #: RC's sign bit: RPTB repeats while RC, decremented at the block end, is not negative
 #: (SPRU031 7.2: the block repeats RC + 1 times)
 RC_SIGN = 0x80000000
+#: the constants the templates name ($NAME), as they are written into the source
+CONSTANTS = {"REG_ST": str(REG_ST), "REG_RS": str(REG_RS), "REG_RE": str(REG_RE),
+             "REG_RC": str(REG_RC), "ST_RM": hex(ST_RM), "ADDRESS_MASK": hex(ADDRESS_MASK),
+             "WORD_MASK": hex(WORD_MASK), "RC_SIGN": hex(RC_SIGN)}
 
 _PIECES = {}
 
@@ -112,7 +118,7 @@ def rptb_count(back: bool = False, done: str = "re_ = re1 = -5") -> str:
     RS, else the repeat mode (ST.RM) ends and `done` runs (the hot loops: no block end to look
     for); `back`: note the jump back in a local."""
     return _fill("""
-        rc = (r[$REG_RC] - 1) & $M32
+        rc = (r[$REG_RC] - 1) & $WORD_MASK
         r[$REG_RC] = rc
         if rc < $RC_SIGN:
             npc = r[$REG_RS] & $ADDRESS_MASK
@@ -845,14 +851,10 @@ def _expand(text: str, where: str) -> list:
     return out
 
 
-def source(name: str, ns: dict) -> str:
-    """The generated source of loop `name` ("_fast" or "_timed"), its constants from `ns`
-    (cpu.py's namespace)."""
+def source(name: str) -> str:
+    """The generated source of `name` (a key of TEMPLATES)."""
     text = "\n".join(_expand(TEMPLATES[name].strip("\n"), f"emulator.loops {name}")) + "\n"
-    values = {k: hex(ns[k]) if k in ("ST_RM", "ADDRESS_MASK", "M32") else str(ns[k])
-              for k in CONSTANTS}
-    values["RC_SIGN"] = hex(RC_SIGN)
-    return string.Template(text).substitute(values)
+    return string.Template(text).substitute(CONSTANTS)
 
 
 def filename(name: str) -> str:
@@ -863,7 +865,7 @@ def filename(name: str) -> str:
 def method(name: str, ns: dict):
     """Loop `name` compiled in `ns` (cpu.py's globals: the names the loop uses are looked up
     there, as a method written in cpu.py would), its source put in linecache for tracebacks."""
-    src = source(name, ns)
+    src = source(name)
     fn = filename(name)
     linecache.cache[fn] = (len(src), None, src.splitlines(True), fn)
     loc = {}
@@ -882,9 +884,8 @@ def main(argv=None) -> int:
             print(f"python -m emulator.loops: no loop {n!r} (one of {', '.join(TEMPLATES)})",
                   file=sys.stderr)
             return 2
-    from . import cpu
     for n in names:
-        sys.stdout.write(f"# {filename(n)}\n{source(n, vars(cpu))}\n")
+        sys.stdout.write(f"# {filename(n)}\n{source(n)}\n")
     return 0
 
 

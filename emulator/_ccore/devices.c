@@ -14,7 +14,7 @@
  * Two fast paths give the same answers in fewer steps, each with a switch (board_set_flag) and a
  * both-ways board test (tests/emulator/test_ccore_board_paths.py): line_walk (a line without a
  * break: the receiver walks the data waveform alone) and host_check (a host end's receiver queues
- * one event a character; host_catch_up runs the start-bit check when it is due).
+ * no event for a character; host_catch_up runs its start-bit check and its finish when due).
  */
 #include "core.h"
 #include <math.h>
@@ -34,14 +34,33 @@ enum { EV_RX_CHECK = EV_DEVICE_BASE, EV_RX_FINISH, EV_RX_MARK, EV_US_TRANSFER, E
 _Static_assert(MARK == 1 && SPACE == 0, "serialline.py's MARK and SPACE are 1 and 0");
 
 /* ---- step functions (serialline.py _step / _at) ------------------------------------------ */
-typedef struct { int64_t *t; uint8_t *v; int n, cap; } Steps;
+/* the steps are t[0 .. n - 1], v[0 .. n - 1]; the allocations start off entries before t and v
+ * (pruning moves t and v forward instead of the steps back), cap entries from t and v on */
+typedef struct { int64_t *t; uint8_t *v; int n, cap, off; } Steps;
+
+/* room for `need` steps from t on: the pruned entries are taken back first, then it grows */
+static __attribute__((noinline)) void steps_reserve(Steps *s, int need) {
+    if (s->off) {
+        int64_t *t0 = s->t - s->off; uint8_t *v0 = s->v - s->off;
+        memmove(t0, s->t, (size_t)s->n * sizeof(int64_t));
+        memmove(v0, s->v, (size_t)s->n);
+        s->t = t0; s->v = v0; s->cap += s->off; s->off = 0;
+        if (need <= s->cap) return;
+    }
+    int cap = s->cap ? s->cap : 16;
+    while (cap < need) cap *= 2;
+    s->t = realloc(s->t, (size_t)cap * sizeof(int64_t));
+    s->v = realloc(s->v, (size_t)cap);
+    s->cap = cap;
+}
+
+static void steps_free(Steps *s) {
+    free(s->t - s->off); free(s->v - s->off);
+    s->t = NULL; s->v = NULL; s->n = s->cap = s->off = 0;
+}
 
 static void steps_push(Steps *s, int64_t t, uint8_t v) {
-    if (s->n == s->cap) {
-        s->cap = s->cap ? s->cap * 2 : 16;
-        s->t = realloc(s->t, (size_t)s->cap * sizeof(int64_t));
-        s->v = realloc(s->v, (size_t)s->cap);
-    }
+    if (s->n == s->cap) steps_reserve(s, s->n + 1);
     s->t[s->n] = t; s->v[s->n] = v; s->n++;
 }
 
@@ -85,18 +104,15 @@ static inline uint8_t steps_at(const Steps *s, int64_t t) {
     return s->v[i < 0 ? 0 : i];
 }
 
-static void steps_prune(Steps *s, int64_t t) {
-    int i = bisect_right(s, t) - 1;
+/* drops the steps before the last one at or before t; returns bisect_right(s, t) of what is
+ * left (1 when anything was dropped: the step kept is the one at or before t) */
+static int steps_prune(Steps *s, int64_t t) {
+    int br = bisect_right(s, t), i = br - 1;
     if (i > 0) {
-        int n = s->n - i;
-        if (n <= STEPS_SCAN) {                   /* the usual few: no library call */
-            for (int k = 0; k < n; k++) { s->t[k] = s->t[k + i]; s->v[k] = s->v[k + i]; }
-        } else {
-            memmove(s->t, s->t + i, (size_t)n * sizeof(int64_t));
-            memmove(s->v, s->v + i, (size_t)n);
-        }
-        s->n = n;
+        s->t += i; s->v += i; s->off += i; s->cap -= i; s->n -= i;
+        return 1;
     }
+    return br;
 }
 
 /* ---- the board's state ------------------------------------------------------------------- */
@@ -117,8 +133,10 @@ typedef struct {
     int in_break; int64_t break_from;
     int64_t samples[16]; int nsamples;
     int frame_bits, frame_parity;
-    int merged; int64_t check_cycle;   /* a host end's receiver: its start-bit check is due at
-                                          check_cycle and runs in host_catch_up (host_check) */
+    int merged; int64_t check_cycle, finish_cycle;
+                                /* a host end's receiver (host_check): 1 its start-bit check is
+                                   due at check_cycle, then its finish at finish_cycle, 2 the
+                                   finish alone is due; host_catch_up runs them (no event) */
 } Receiver;
 
 typedef struct {
@@ -256,11 +274,12 @@ typedef struct {
     int probing;
     struct Probe { int64_t tick; int32_t sig, value; } *probe; int64_t nprobe, capprobe;
     /* the switch of the receivers' walks on a line without a break (rx_hunt, line_levels_at:
-     * the data waveform alone, one index walking forward) and how often they were taken: on (1,
+     * the data waveform alone, an index walking forward; line_levels_at: each step sets the
+     * samples from the first one at or after it) and how often they were taken: on (1,
      * the default) or off (set_flag "line_walk": the tests' comparison with the general searches) */
     int line_walk; int64_t line_walk_taken;
-    /* the switch of the host ends' one event a character (host_check): on (1, the default) or
-     * off (set_flag "host_check": the tests' comparison with a check event and a finish event) */
+    /* the switch of the host ends' characters without events (host_check): on (1, the default)
+     * or off (set_flag "host_check": the tests' comparison with a check event and a finish event) */
     int host_check; int64_t host_check_taken;
 } Board;
 
@@ -345,9 +364,9 @@ static uint8_t line_level_at(const Line *l, int64_t t) {
     return steps_at(&l->d, t);
 }
 
-/* line_level_at at each of n increasing times ts (n <= 16), as bits: bit k is the level at
- * ts[k].  One bisection per waveform, then a walk (the index of the last step at or before t
- * only moves forward as t grows) */
+/* line_level_at at each of n evenly spaced times ts (2 <= n <= 16: a receiver's samples), as
+ * bits: bit k is the level at ts[k].  One bisection per waveform, then a walk (the index of the
+ * last step at or before t only moves forward as t grows) */
 static inline int steps_walk(const Steps *s, int i, int64_t t) {
     while (i < s->n && s->t[i] <= t) i++;
     return i;
@@ -359,12 +378,15 @@ static uint32_t line_levels_at(Board *b, const Line *l, const int64_t *ts, int n
     if (bt->n == 1 && b->line_walk) {            /* the break override is one level throughout */
         b->line_walk_taken++;
         if (bt->v[0]) return 0;                  /* SPACE at every time */
-        int i = bisect_right(d, ts[0]), nd = d->n;
-        uint32_t lvl = d->v[i - 1 < 0 ? 0 : i - 1];
-        for (int k = 0; k < n; k++) {
-            int64_t t = ts[k];
-            while (i < nd && d->t[i] <= t) lvl = d->v[i++];
-            w |= lvl << k;
+        /* the level at ts[0], then each later step up to ts[n - 1] sets the samples from the
+         * first one at or after it: ts[k], k = ceil((t - ts[0]) / step) */
+        int64_t first = ts[0], step = ts[1] - ts[0], last = ts[n - 1];
+        int i = bisect_right(d, first), nd = d->n;
+        uint32_t all = (1u << n) - 1;
+        w = d->v[i - 1 < 0 ? 0 : i - 1] ? all : 0;
+        for (; i < nd && d->t[i] <= last; i++) {
+            uint32_t from = all & ~((1u << ((d->t[i] - first + step - 1) / step)) - 1);
+            w = d->v[i] ? w | from : w & ~from;
         }
         return w;
     }
@@ -407,10 +429,9 @@ static int line_find_at(const Line *l, int64_t t_from, int want, int64_t *out) {
 }
 
 static void line_changed(Machine *m, int li) {
-    Line *l = &B->lines[li];
-    int ls[4], n = l->nl;
-    for (int k = 0; k < n; k++) ls[k] = l->listeners[k];
-    for (int k = 0; k < n; k++) rx_line_changed(m, ls[k]);
+    /* the listeners are the line's receivers, fixed when the board is built (new_receiver) */
+    const Line *l = &B->lines[li];
+    for (int k = 0; k < l->nl; k++) rx_line_changed(m, l->listeners[k]);
 }
 
 static void line_before(Machine *m, int li) {
@@ -418,12 +439,14 @@ static void line_before(Machine *m, int li) {
     for (int k = 0; k < l->nb; k++) host_catch_up(m, l->before[k]);
 }
 
-static void line_prune(Line *l, int64_t t) {
-    steps_prune(&l->d, t);
+/* returns bisect_right(data waveform, t) after the pruning */
+static int line_prune(Line *l, int64_t t) {
+    int i = steps_prune(&l->d, t);
     if (l->b.n > 1) steps_prune(&l->b, t);      /* one step: nothing before it to drop */
+    return i;
 }
 
-static void line_planned(Machine *m, int li, int64_t t0) {
+static inline __attribute__((always_inline)) void line_planned(Machine *m, int li, int64_t t0) {
     Line *l = &B->lines[li];
     if (l->d.n > LINE_HISTORY_STEPS && !B->probing)      /* probing: Python takes it */
         line_prune(l, l->has_horizon ? l->horizon : t0);
@@ -439,40 +462,45 @@ static int64_t line_release_at(Machine *m, int li, int64_t t0) {
     return t0;
 }
 
-/* serialline.py frame_shape: the level changes of one character */
-typedef struct { int n; int nch; int k[16]; uint8_t lv[16]; } Shape;
+/* serialline.py frame_shape: the level changes of one character, as bits: bit k of w is the
+ * level of cell k (start SPACE, the data bits LSB first, the parity bit, the stop MARK), bit k of
+ * ch says cell k's level differs from cell k - 1's (cell 0, the start bit, is changes[0]); n is
+ * the cells before the stop bits */
+typedef struct { uint32_t w, ch; int n; } Shape;
 
 static int parity_bit(uint32_t value, int bits, int parity) {   /* PARITY_ODD or PARITY_EVEN */
     int ones = __builtin_popcount(value & ((1u << bits) - 1));
     return parity == PARITY_EVEN ? (ones & 1) : 1 - (ones & 1);
 }
 
-static void frame_shape(uint32_t value, int bits, int parity, Shape *s) {
-    /* the levels as bits of w: bit k is the level of cell k (start SPACE, the data bits LSB
-     * first, the parity bit, the stop MARK); a change is a bit that differs from the one below */
+static inline void frame_shape(uint32_t value, int bits, int parity, Shape *s) {
     int nl = bits + 2 + (parity != 0);
     uint32_t w = (value & ((1u << bits) - 1)) << 1;
     if (parity) w |= (uint32_t)parity_bit(value, bits, parity) << (bits + 1);
     w |= 1u << (nl - 1);                         /* MARK == 1, SPACE == 0 (gen_devices.h) */
-    uint32_t ch = (w ^ (w << 1)) & ((1u << nl) - 2u);
+    s->w = w;
+    s->ch = (w ^ (w << 1)) & ((1u << nl) - 2u);
     s->n = nl - 1;
-    s->k[0] = 0; s->lv[0] = SPACE;
-    int c = 1;
-    while (ch) {
-        int k = __builtin_ctz(ch);
-        s->k[c] = k; s->lv[c++] = (uint8_t)((w >> k) & 1);
-        ch &= ch - 1;
-    }
-    s->nch = c;
 }
 
 static int64_t line_drive_frame_at(Machine *m, int li, int64_t t0, const Shape *sh, int64_t cell,
                                    int64_t stop) {
     line_before(m, li);
     Line *l = &B->lines[li];
-    l->d.n = bisect_left(&l->d, t0);
-    if (!l->d.n || l->d.v[l->d.n - 1] != SPACE) steps_push(&l->d, t0, SPACE);
-    for (int c = 1; c < sh->nch; c++) steps_push(&l->d, t0 + sh->k[c] * cell, sh->lv[c]);
+    Steps *d = &l->d;
+    int n = bisect_left(d, t0);
+    d->n = n;
+    int need = n + 2 + sh->n;                    /* the start bit and at most sh->n + 1 changes */
+    if (need > d->cap) steps_reserve(d, need);
+    int64_t *ts = d->t; uint8_t *vs = d->v;
+    if (!n || vs[n - 1] != SPACE) { ts[n] = t0; vs[n] = SPACE; n++; }   /* the start bit */
+    uint32_t ch = sh->ch, w = sh->w;
+    while (ch) {
+        int k = __builtin_ctz(ch);
+        ts[n] = t0 + k * cell; vs[n] = (uint8_t)((w >> k) & 1); n++;
+        ch &= ch - 1;
+    }
+    d->n = n;
     line_planned(m, li, t0);
     return t0 + sh->n * cell + stop;
 }
@@ -503,7 +531,7 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     Line *l = &B->lines[x->line];
     x->waiting = 0;
     l->has_horizon = 1; l->horizon = t_from;
-    if (!B->probing) line_prune(l, t_from);        /* probing: Python takes the history */
+    int i0 = B->probing ? -1 : line_prune(l, t_from);  /* probing: Python takes the history */
     int64_t t = t_from, t_det;
     if (l->b.n == 1 && !l->b.v[0] && B->line_walk) {
         B->line_walk_taken++;
@@ -511,7 +539,7 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
          * index walking forward with t (the waveform alternates, so the step after a MARK is a
          * SPACE) */
         const Steps *d = &l->d;
-        int i = bisect_right(d, t);
+        int i = i0 >= 0 ? i0 : bisect_right(d, t);       /* t == t_from */
         for (;;) {
             int64_t t_space;
             if (d->v[i ? i - 1 : 0] == SPACE) t_space = t;
@@ -539,15 +567,15 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     for (int k = 0; k < n; k++) x->samples[k] = first + k * step;
     if (x->validate && x->queue && !x->in_break && B->host_check) {
         /* a host end's receiver (its own queue, where nothing else is pending while it is not in
-         * a break): the finish event alone, the check that would come first due at check_cycle,
-         * run by host_catch_up before anything at or after it; the cycles as the two events
+         * a break): no event; the check due at check_cycle, then the finish at finish_cycle,
+         * run by host_catch_up before anything at or after them; the cycles as the two events
          * would have them (sched_at: not before the queue's now) */
         Sched *q = &B->hosts[x->queue - 1].q;
         int64_t cc = rx_cycle(m, first), fc = rx_cycle(m, x->samples[n - 1]);
         if (cc < q->now) cc = q->now;
         if (fc < cc) fc = cc;
-        x->merged = 1; x->check_cycle = cc;
-        x->ev = sched_at(q, fc, EV_RX_FINISH, r, 0, NULL);
+        x->merged = 1; x->check_cycle = cc; x->finish_cycle = fc;
+        x->ev = -1;
         B->host_check_taken++;
     } else if (x->validate) {
         x->ev = q_at(m, x->queue, rx_cycle(m, first), EV_RX_CHECK, r, 0);
@@ -661,16 +689,15 @@ static void htx_send(Machine *m, int k) {
     htx_plan(m, k);
 }
 
-/* a host end's pending start-bit check (rx_hunt: merged): rx_check_start at its cycle; the
- * finish event it would schedule is queued already (cancelled when the start was false) */
+/* a host end's pending start-bit check (rx_hunt: merged 1): rx_check_start at its cycle; the
+ * finish it would schedule is due at finish_cycle already (dropped when the start was false) */
 static void host_check(Machine *m, int r, Sched *q) {
     Receiver *x = &B->rx[r];
-    x->merged = 0;
+    x->merged = 2;
     q->now = x->check_cycle;
     int64_t s0 = x->samples[0];
     if (line_level_at(&B->lines[x->line], s0) != SPACE) {
-        sched_cancel(q, x->ev);
-        x->ev = -1;
+        x->merged = 0;
         rx_hunt(m, r, s0);
     }
 }
@@ -681,10 +708,19 @@ static void host_catch_up(Machine *m, int hi) {
     int64_t cycle = m->s.now;
     int r = h->receiver;
     /* emulator.sched Scheduler.run_due on the host's own queue; a merged check is due before
-     * the finish event that follows it (the only other event then) */
+     * the finish that follows it, and nothing is queued meanwhile */
     for (;;) {
-        if (B->rx[r].merged && B->rx[r].check_cycle <= cycle) {
+        Receiver *x = &B->rx[r];
+        if (x->merged == 1 && x->check_cycle <= cycle) {
             host_check(m, r, q);
+            h = &B->hosts[hi];
+            q = &h->q;
+            continue;
+        }
+        if (x->merged == 2 && x->finish_cycle <= cycle) {
+            x->merged = 0;
+            q->now = x->finish_cycle;
+            rx_finish(m, r);
             h = &B->hosts[hi];
             q = &h->q;
             continue;
@@ -1255,7 +1291,7 @@ static void board_free(Machine *m) {
     Board *b = (Board *)m->board;
     if (!b) return;
     for (int i = 0; i < b->nlines; i++) {
-        free(b->lines[i].d.t); free(b->lines[i].d.v); free(b->lines[i].b.t); free(b->lines[i].b.v);
+        steps_free(&b->lines[i].d); steps_free(&b->lines[i].b);
     }
     for (int i = 0; i < b->nhtx; i++) { free(b->htx[i].ticks); free(b->htx[i].cycles); free(b->htx[i].bytes); }
     for (int i = 0; i < b->nhosts; i++) { free(b->hosts[i].rx); sched_free(&b->hosts[i].q); }

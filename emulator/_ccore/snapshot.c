@@ -212,9 +212,9 @@ static void steps_save(Wr *w, const Steps *s) {
 }
 
 static void steps_load(Rd *r, Steps *live, int n) {
-    live->t = r_array(r, live->t, n, sizeof(int64_t), n < 16 ? 16 : n);
-    live->v = r_array(r, live->v, n, 1, n < 16 ? 16 : n);
-    live->n = n; live->cap = n < 16 ? 16 : n;
+    live->t = r_array(r, live->t - live->off, n, sizeof(int64_t), n < 16 ? 16 : n);
+    live->v = r_array(r, live->v - live->off, n, 1, n < 16 ? 16 : n);
+    live->n = n; live->cap = n < 16 ? 16 : n; live->off = 0;
 }
 
 static void board_save(Wr *w, const Board *b, int logs, const Canon *mc) {
@@ -222,8 +222,8 @@ static void board_save(Wr *w, const Board *b, int logs, const Canon *mc) {
     if (!c) { w->fail = 1; return; }
     memcpy(c, b, sizeof *c);
     for (int i = 0; i < c->nlines; i++) {
-        c->lines[i].d.t = NULL; c->lines[i].d.v = NULL; c->lines[i].d.cap = 0;
-        c->lines[i].b.t = NULL; c->lines[i].b.v = NULL; c->lines[i].b.cap = 0;
+        c->lines[i].d.t = NULL; c->lines[i].d.v = NULL; c->lines[i].d.cap = c->lines[i].d.off = 0;
+        c->lines[i].b.t = NULL; c->lines[i].b.v = NULL; c->lines[i].b.cap = c->lines[i].b.off = 0;
     }
     for (int i = 0; i < c->nhtx; i++) {
         c->htx[i].ticks = NULL; c->htx[i].cycles = NULL; c->htx[i].bytes = NULL; c->htx[i].cap = 0;

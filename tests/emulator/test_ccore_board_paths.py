@@ -1,10 +1,12 @@
 """The compiled devices' fast paths against the general code they stand for, on the firmware's
 board (emulator/_ccore/devices.c):
-  line_walk    the receivers' walks on a serial line without a break (rx_hunt, line_levels_at:
-               the data waveform alone, one index walking forward) instead of the general
-               searches over both waveforms (line_find_at, line_level_at);
-  host_check   a host end's receiver queues one event a character (the finish; its start-bit
-               check runs in host_catch_up when due) instead of a check event and a finish event.
+  line_walk    the receivers' walks on a serial line without a break (rx_hunt: the data
+               waveform alone, one index walking forward; line_levels_at: each step of the data
+               waveform sets the samples from the first one at or after it) instead of the
+               general searches over both waveforms (line_find_at, line_level_at);
+  host_check   a host end's receiver queues no event for a character (its start-bit check and
+               its finish run in host_catch_up when due) instead of a check event and a finish
+               event.
 Run in 10 ms steps with one switched off and on, the board must give the same registers, cycles
 and instructions after every step, the same budget log, profile, RAM and host bytes; and the path
 must be taken.  (The general code is checked against the Python core, the reference, in
@@ -49,7 +51,7 @@ def test_a_false_start_at_the_host_decodes_as_on_the_python_core(on):
     """0x55 at 4800 bd into the PC's 9600 bd (divisor 32, tests/peripherals/
     test_usart8251.py's wrong-baud case worked by hand): 0x66 with a framing error, a false start
     (the start check sees the line high), then 0xE6; the host_check path's pending check must
-    throw its finish event away and hunt again as the check event does."""
+    drop its finish and hunt again as the check event does."""
     from peripherals.board import Board
     from peripherals.boardspec import DEFAULT_BOARD, load_board
     from tests.peripherals.test_board import assembled

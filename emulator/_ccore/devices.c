@@ -131,7 +131,8 @@ typedef struct {
     int64_t ev, ev_mark;
     int waiting; int64_t waiting_from;
     int in_break; int64_t break_from;
-    int64_t samples[16]; int nsamples;
+    int64_t sample0, sample_step; int nsamples;   /* the samples (AsyncReceiver._samples):
+                                                     sample0 + k sample_step, k < nsamples */
     int frame_bits, frame_parity;
     int merged; int64_t check_cycle, finish_cycle;
                                 /* a host end's receiver (host_check): 1 its start-bit check is
@@ -234,6 +235,10 @@ typedef struct {
 typedef struct {
     int name; uint32_t fill;
     int bits[32], sig[32], dev[32], nbits;
+    /* the read's plan (status_plan, at the first read): the devices the bits come from, each
+     * read once as a word of its levels (an 8251A's us_levels, an AD1671's adc_levels), and
+     * each bit's device in that list and its level's place in the device's word */
+    int planned, nsrc, src_dev[32], src_adc[32]; uint8_t bit_src[32], bit_at[32];
 } StatusPort;
 
 typedef struct {
@@ -364,23 +369,23 @@ static uint8_t line_level_at(const Line *l, int64_t t) {
     return steps_at(&l->d, t);
 }
 
-/* line_level_at at each of n evenly spaced times ts (2 <= n <= 16: a receiver's samples), as
- * bits: bit k is the level at ts[k].  One bisection per waveform, then a walk (the index of the
+/* line_level_at at the n times first + k step (2 <= n <= 16: a receiver's samples), as bits:
+ * bit k is the level at the time k.  One bisection per waveform, then a walk (the index of the
  * last step at or before t only moves forward as t grows) */
 static inline int steps_walk(const Steps *s, int i, int64_t t) {
     while (i < s->n && s->t[i] <= t) i++;
     return i;
 }
 
-static uint32_t line_levels_at(Board *b, const Line *l, const int64_t *ts, int n) {
+static uint32_t line_levels_at(Board *b, const Line *l, int64_t first, int64_t step, int n) {
     const Steps *bt = &l->b, *d = &l->d;
     uint32_t w = 0;
     if (bt->n == 1 && b->line_walk) {            /* the break override is one level throughout */
         b->line_walk_taken++;
         if (bt->v[0]) return 0;                  /* SPACE at every time */
-        /* the level at ts[0], then each later step up to ts[n - 1] sets the samples from the
-         * first one at or after it: ts[k], k = ceil((t - ts[0]) / step) */
-        int64_t first = ts[0], step = ts[1] - ts[0], last = ts[n - 1];
+        /* the level at the first time, then each later step up to the last one sets the
+         * times from the first one at or after it: k = ceil((t - first) / step) */
+        int64_t last = first + (n - 1) * step;
         int i = bisect_right(d, first), nd = d->n;
         uint32_t all = (1u << n) - 1;
         w = d->v[i - 1 < 0 ? 0 : i - 1] ? all : 0;
@@ -390,10 +395,10 @@ static uint32_t line_levels_at(Board *b, const Line *l, const int64_t *ts, int n
         }
         return w;
     }
-    int j = bisect_right(bt, ts[0]);
-    int i = bisect_right(d, ts[0]);
+    int j = bisect_right(bt, first);
+    int i = bisect_right(d, first);
     for (int k = 0; k < n; k++) {
-        int64_t t = ts[k];
+        int64_t t = first + k * step;
         j = steps_walk(bt, j, t);
         if (bt->v[j - 1 < 0 ? 0 : j - 1]) continue;          /* SPACE */
         i = steps_walk(d, i, t);
@@ -563,15 +568,15 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     int64_t step = (int64_t)x->factor * x->period;
     int n = 1 + x->data_bits + (x->parity != 0) + 1;
     x->frame_bits = x->data_bits; x->frame_parity = x->parity;
-    x->nsamples = n;
-    for (int k = 0; k < n; k++) x->samples[k] = first + k * step;
+    x->nsamples = n; x->sample0 = first; x->sample_step = step;
+    int64_t last = first + (n - 1) * step;
     if (x->validate && x->queue && !x->in_break && B->host_check) {
         /* a host end's receiver (its own queue, where nothing else is pending while it is not in
          * a break): no event; the check due at check_cycle, then the finish at finish_cycle,
          * run by host_catch_up before anything at or after them; the cycles as the two events
          * would have them (sched_at: not before the queue's now) */
         Sched *q = &B->hosts[x->queue - 1].q;
-        int64_t cc = rx_cycle(m, first), fc = rx_cycle(m, x->samples[n - 1]);
+        int64_t cc = rx_cycle(m, first), fc = rx_cycle(m, last);
         if (cc < q->now) cc = q->now;
         if (fc < cc) fc = cc;
         x->merged = 1; x->check_cycle = cc; x->finish_cycle = fc;
@@ -580,7 +585,7 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     } else if (x->validate) {
         x->ev = q_at(m, x->queue, rx_cycle(m, first), EV_RX_CHECK, r, 0);
     } else {
-        x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[n - 1]), EV_RX_FINISH, r, 0);
+        x->ev = q_at(m, x->queue, rx_cycle(m, last), EV_RX_FINISH, r, 0);
     }
 }
 
@@ -631,9 +636,10 @@ static void rx_mark_seen(Machine *m, int r) {
 
 static void rx_check_start(Machine *m, int r) {
     Receiver *x = &B->rx[r];
-    int64_t s0 = x->samples[0];
+    int64_t s0 = x->sample0;
     if (line_level_at(&B->lines[x->line], s0) != SPACE) { x->ev = -1; rx_hunt(m, r, s0); return; }
-    x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[x->nsamples - 1]), EV_RX_FINISH, r, 0);
+    x->ev = q_at(m, x->queue, rx_cycle(m, s0 + (x->nsamples - 1) * x->sample_step), EV_RX_FINISH,
+                 r, 0);
 }
 
 static void rx_finish(Machine *m, int r) {
@@ -641,12 +647,12 @@ static void rx_finish(Machine *m, int r) {
     x->ev = -1;
     const Line *l = &B->lines[x->line];
     int n = x->nsamples;
-    uint32_t lv = line_levels_at(B, l, x->samples, n);    /* bit k: the level at sample k */
+    uint32_t lv = line_levels_at(B, l, x->sample0, x->sample_step, n);   /* bit k: sample k's */
     int bits = x->frame_bits, parity = x->frame_parity;
     uint32_t value = (lv >> 1) & ((1u << bits) - 1);
     int pe = 0;
     if (parity) pe = (int)((lv >> (1 + bits)) & 1) != parity_bit(value, bits, parity);
-    int64_t stop = x->samples[n - 1];
+    int64_t stop = x->sample0 + (n - 1) * x->sample_step;
     int all_space = lv == 0;                     /* SPACE == 0 */
     int fe = !((lv >> (n - 1)) & 1);
     if (all_space && !x->in_break) {
@@ -695,7 +701,7 @@ static void host_check(Machine *m, int r, Sched *q) {
     Receiver *x = &B->rx[r];
     x->merged = 2;
     q->now = x->check_cycle;
-    int64_t s0 = x->samples[0];
+    int64_t s0 = x->sample0;
     if (line_level_at(&B->lines[x->line], s0) != SPACE) {
         x->merged = 0;
         rx_hunt(m, r, s0);
@@ -1126,14 +1132,16 @@ static void adc_start(Machine *m, int k) {
     double v = mux_output(m, x, &vin, &hv);
     double target = !x->enabled ? v : (hv ? vin : analog(m, x, n));
     double err = v - target;
-    double since = mux_now(m) - x->t_switch;
-    double needed = x->t_transition;
-    if (x->step_v > tol) needed += mux_tau(x, n) * log(x->step_v / tol);
     int connected = x->inputs[n].kind != 0;
     int settled = fabs(err) <= tol;
     if (!x->enabled) dev_report(m, RD_ADC_MUX_OFF, a->name, 0, 0, 0, 0, 0);
     else if (!connected) dev_report(m, RD_ADC_NOT_CONNECTED, a->name, n, 0, 0, 0, 0);
-    else if (!settled) dev_report(m, RD_ADC_NOT_SETTLED, a->name, n, 0, since, err, needed);
+    else if (!settled) {            /* the report's numbers (only it reads them) */
+        double since = mux_now(m) - x->t_switch;
+        double needed = x->t_transition;
+        if (x->step_v > tol) needed += mux_tau(x, n) * log(x->step_v / tol);
+        dev_report(m, RD_ADC_NOT_SETTLED, a->name, n, 0, since, err, needed);
+    }
     /* ad1671.py _scalar_code (finite volts; a trace never gives others) */
     uint32_t word; int otr;
     if (isfinite(v)) {
@@ -1185,29 +1193,32 @@ static uint32_t adc_read(Machine *m, int k, int start, uint32_t addr) {
 }
 
 /* ---- status and LED ports (ports.py), the open bus (board.py OpenBus) ------------------------ */
-static int signal_of(Machine *m, int sig, int dev) {
-    switch (sig) {
-    case SIG_ADC_BUSY: return B->adc[dev].busy;
-    case SIG_ADC_DAV: return B->adc[dev].dav;
-    case SIG_ADC_OTR: return B->adc[dev].otr;
-    default: return (us_levels(&B->us[dev]) >> (sig - SIG_US_TXRDY)) & 1;
+/* an AD1671's signals as bits: bit sig - SIG_ADC_BUSY is signal sig (busy, dav, otr) */
+static inline uint32_t adc_levels(const Adc *a) {
+    _Static_assert(SIG_ADC_DAV == SIG_ADC_BUSY + 1 && SIG_ADC_OTR == SIG_ADC_BUSY + 2,
+                   "the converter's signals are in the order of adc_levels");
+    return (uint32_t)(a->busy != 0) | (uint32_t)(a->dav != 0) << 1 | (uint32_t)(a->otr != 0) << 2;
+}
+
+static void status_plan(StatusPort *p) {
+    p->nsrc = 0;
+    for (int i = 0; i < p->nbits; i++) {
+        int adc = p->sig[i] < SIG_US_TXRDY, s = 0;
+        while (s < p->nsrc && !(p->src_dev[s] == p->dev[i] && p->src_adc[s] == adc)) s++;
+        if (s == p->nsrc) { p->src_dev[s] = p->dev[i]; p->src_adc[s] = adc; p->nsrc++; }
+        p->bit_src[i] = (uint8_t)s;
+        p->bit_at[i] = (uint8_t)(p->sig[i] - (adc ? SIG_ADC_BUSY : SIG_US_TXRDY));
     }
+    p->planned = 1;
 }
 
 static uint32_t status_read(Machine *m, int k) {
     StatusPort *p = &B->status[k];
-    uint32_t v = 0;
-    int last_us = -1; uint32_t us_lv = 0;       /* an 8251A's levels, once for its bits */
-    for (int i = 0; i < p->nbits; i++) {
-        int sig = p->sig[i], dev = p->dev[i], on;
-        if (sig >= SIG_US_TXRDY) {
-            if (dev != last_us) { last_us = dev; us_lv = us_levels(&B->us[dev]); }
-            on = (int)((us_lv >> (sig - SIG_US_TXRDY)) & 1);
-        } else {
-            on = signal_of(m, sig, dev) != 0;
-        }
-        v |= (uint32_t)on << p->bits[i];
-    }
+    if (!p->planned) status_plan(p);
+    uint32_t w[32], v = 0;
+    for (int s = 0; s < p->nsrc; s++)
+        w[s] = p->src_adc[s] ? adc_levels(&B->adc[p->src_dev[s]]) : us_levels(&B->us[p->src_dev[s]]);
+    for (int i = 0; i < p->nbits; i++) v |= ((w[p->bit_src[i]] >> p->bit_at[i]) & 1) << p->bits[i];
     return v | p->fill;
 }
 

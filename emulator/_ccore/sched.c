@@ -1,5 +1,7 @@
 /* The event queue in C: emulator/sched.py's Scheduler (events ordered by cycle, then by the
- * order they were scheduled; cancelled events stay queued and do nothing).
+ * order they were scheduled; cancelled events stay queued and do nothing).  The heap's top is
+ * never a cancelled event (sched_top: heap_pop and sched_cancel drop those that come to the top),
+ * so the earliest pending cycle is read without a test.
  */
 #include "core.h"
 #include <stdlib.h>
@@ -46,7 +48,7 @@ static void heap_push(Sched *s, int32_t id) {
 }
 
 /* not inlined: in the run loop's sched_next it costs the loop more than the call */
-static __attribute__((noinline)) int32_t heap_pop(Sched *s) {
+static __attribute__((noinline)) int32_t heap_take(Sched *s) {
     int32_t *h = s->heap;
     int32_t top = h[0];
     int n = --s->nheap;
@@ -70,9 +72,20 @@ static void ev_release(Sched *s, int32_t id) {
     s->free[s->nfree++] = id;
 }
 
-/* the cycle of the earliest pending event, dropping cancelled ones at the top */
-static inline int64_t sched_next(Sched *s) {
-    while (s->nheap && s->ev[s->heap[0]].cancelled) ev_release(s, heap_pop(s));
+/* the cancelled events at the top are dropped (released): the top is a pending one */
+static void sched_top(Sched *s) {
+    while (s->nheap && s->ev[s->heap[0]].cancelled) ev_release(s, heap_take(s));
+}
+
+/* the earliest event out of the heap (its slot is the caller's to release) */
+static inline int32_t heap_pop(Sched *s) {
+    int32_t id = heap_take(s);
+    if (s->nheap && s->ev[s->heap[0]].cancelled) sched_top(s);
+    return id;
+}
+
+/* the cycle of the earliest pending event */
+static inline int64_t sched_next(const Sched *s) {
     return s->nheap ? s->ev[s->heap[0]].cycle : NEVER;
 }
 
@@ -101,6 +114,8 @@ static int64_t sched_at(Sched *s, int64_t cycle, int32_t kind, int32_t a, int64_
 static inline void sched_cancel(Sched *s, int64_t h) {
     if (h < 0) return;
     int32_t id = (int32_t)(h & 0xFFFFFFFF);
-    if (id < s->cap && s->ev[id].live && (s->ev[id].gen & 0x3FFFFFFFu) == (uint32_t)(h >> 32))
+    if (id < s->cap && s->ev[id].live && (s->ev[id].gen & 0x3FFFFFFFu) == (uint32_t)(h >> 32)) {
         s->ev[id].cancelled = 1;
+        if (s->heap[0] == id) sched_top(s);
+    }
 }

@@ -140,6 +140,7 @@ static void sched_load(Rd *r, Sched *s) {
     *s = c;
     s->ev = ev; s->free = fr; s->heap = heap; s->clock_hz = hz;
     if (c.nfree > c.cap || c.nheap > c.heapcap) r->fail = 1;
+    else sched_top(s);          /* a state saved before the top was kept pending (sched.c) */
 }
 
 /* ---- the canonical form (the state hash): what the queue will do, not how it is stored ------

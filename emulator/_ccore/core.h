@@ -146,6 +146,7 @@ typedef struct {
     uint64_t seq;
     int64_t now;
     double clock_hz;
+    int64_t top;               /* the heap top's cycle, NEVER when it is empty (sched.c keeps it) */
 } Sched;
 
 /* ---- on-chip peripherals ---------------------------------------------------------------- */

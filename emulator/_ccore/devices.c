@@ -47,7 +47,7 @@ static __attribute__((noinline)) void steps_reserve(Steps *s, int need) {
         s->t = t0; s->v = v0; s->cap += s->off; s->off = 0;
         if (need <= s->cap) return;
     }
-    int cap = s->cap ? s->cap : 16;
+    int cap = s->cap > 64 ? s->cap : 64;         /* a few characters' steps between compactions */
     while (cap < need) cap *= 2;
     s->t = realloc(s->t, (size_t)cap * sizeof(int64_t));
     s->v = realloc(s->v, (size_t)cap);
@@ -106,7 +106,7 @@ static inline uint8_t steps_at(const Steps *s, int64_t t) {
 
 /* drops the steps before the last one at or before t; returns bisect_right(s, t) of what is
  * left (1 when anything was dropped: the step kept is the one at or before t) */
-static int steps_prune(Steps *s, int64_t t) {
+static inline __attribute__((always_inline)) int steps_prune(Steps *s, int64_t t) {
     int br = bisect_right(s, t), i = br - 1;
     if (i > 0) {
         s->t += i; s->v += i; s->off += i; s->cap -= i; s->n -= i;
@@ -237,8 +237,8 @@ typedef struct {
     int bits[32], sig[32], dev[32], nbits;
     /* the read's plan (status_plan, at the first read): the devices the bits come from, each
      * read once as a word of its levels (an 8251A's us_levels, an AD1671's adc_levels), and
-     * each bit's device in that list and its level's place in the device's word */
-    int planned, nsrc, src_dev[32], src_adc[32]; uint8_t bit_src[32], bit_at[32];
+     * for each device the port's bits that show its level j (put[device][j]) */
+    int planned, nsrc, src_dev[32], src_adc[32]; uint32_t put[32][4];
 } StatusPort;
 
 typedef struct {
@@ -445,7 +445,7 @@ static void line_before(Machine *m, int li) {
 }
 
 /* returns bisect_right(data waveform, t) after the pruning */
-static int line_prune(Line *l, int64_t t) {
+static inline __attribute__((always_inline)) int line_prune(Line *l, int64_t t) {
     int i = steps_prune(&l->d, t);
     if (l->b.n > 1) steps_prune(&l->b, t);      /* one step: nothing before it to drop */
     return i;
@@ -758,11 +758,15 @@ static void host_on_char(Machine *m, int hi, int64_t stop, uint32_t value, int p
 
 /* the four outputs as bits (bit i: txrdy, rxrdy, txempty, syndet, the order of line_ids) */
 static inline uint32_t us_levels(const Usart *u) {
+    /* txrdy: TxRDY, TxEN and CTS; rxrdy: RxRDY and RxE; txempty; syndet (the status bits'
+     * places, gen_devices.h, let each be shifted into its own) */
+    _Static_assert(ST_TXRDY == 1 && CMD_TXEN == 1 && ST_RXRDY == 2 && CMD_RXE == 4
+                   && ST_TXEMPTY == 4 && ST_SYNDET == 64, "us_levels' shifts");
     uint32_t st = u->st, cmd = u->cmd;
-    return (uint32_t)((st & ST_TXRDY) && (cmd & CMD_TXEN) && u->cts_asserted)
-         | (uint32_t)((st & ST_RXRDY) && (cmd & CMD_RXE)) << 1
-         | (uint32_t)((st & ST_TXEMPTY) != 0) << 2
-         | (uint32_t)((st & ST_SYNDET) != 0) << 3;
+    return (st & cmd & (u->cts_asserted != 0))
+         | (st & (cmd >> 1) & 2)
+         | (st & 4)
+         | ((st >> 3) & 8);
 }
 
 static void us_update_pins(Machine *m, int k) {
@@ -787,12 +791,9 @@ static void us_configure_receiver(Machine *m, int k) {
                  u->parity);
 }
 
-static void us_check_txc(Machine *m, int k) {
+static __attribute__((noinline)) void us_check_txc_now(Machine *m, int k, int64_t div) {
     Usart *u = &B->us[k];
-    if (!u->factor) return;
     Baud *b = &B->baud[u->baud];
-    int64_t div = b->latch & 0xFF ? b->latch & 0xFF : 256;
-    if (div == u->txc_checked_div && u->factor == u->txc_checked_factor) return;
     u->txc_checked_div = div; u->txc_checked_factor = u->factor;
     int li = u->factor == 1 ? 0 : u->factor == 16 ? 1 : 2;
     /* baud.py txc_above: osc / N > a / b  <=>  osc b > a N, exactly */
@@ -801,6 +802,16 @@ static void us_check_txc(Machine *m, int k) {
         u->txc_reported_div = div; u->txc_reported_factor = u->factor;
         dev_report(m, RD_US_TXC, u->name, div, u->factor, 0, 0, 0);
     }
+}
+
+/* the TxC check when the divisor or the factor changed since the last one */
+static inline void us_check_txc(Machine *m, int k) {
+    Usart *u = &B->us[k];
+    if (!u->factor) return;
+    uint32_t latch = B->baud[u->baud].latch & 0xFF;
+    int64_t div = latch ? latch : 256;
+    if (div == u->txc_checked_div && u->factor == u->txc_checked_factor) return;
+    us_check_txc_now(m, k, div);
 }
 
 static void us_plan_character(Machine *m, int k, int64_t start) {
@@ -1202,12 +1213,12 @@ static inline uint32_t adc_levels(const Adc *a) {
 
 static void status_plan(StatusPort *p) {
     p->nsrc = 0;
+    memset(p->put, 0, sizeof p->put);
     for (int i = 0; i < p->nbits; i++) {
         int adc = p->sig[i] < SIG_US_TXRDY, s = 0;
         while (s < p->nsrc && !(p->src_dev[s] == p->dev[i] && p->src_adc[s] == adc)) s++;
         if (s == p->nsrc) { p->src_dev[s] = p->dev[i]; p->src_adc[s] = adc; p->nsrc++; }
-        p->bit_src[i] = (uint8_t)s;
-        p->bit_at[i] = (uint8_t)(p->sig[i] - (adc ? SIG_ADC_BUSY : SIG_US_TXRDY));
+        p->put[s][p->sig[i] - (adc ? SIG_ADC_BUSY : SIG_US_TXRDY)] |= 1u << p->bits[i];
     }
     p->planned = 1;
 }
@@ -1215,10 +1226,13 @@ static void status_plan(StatusPort *p) {
 static uint32_t status_read(Machine *m, int k) {
     StatusPort *p = &B->status[k];
     if (!p->planned) status_plan(p);
-    uint32_t w[32], v = 0;
-    for (int s = 0; s < p->nsrc; s++)
-        w[s] = p->src_adc[s] ? adc_levels(&B->adc[p->src_dev[s]]) : us_levels(&B->us[p->src_dev[s]]);
-    for (int i = 0; i < p->nbits; i++) v |= ((w[p->bit_src[i]] >> p->bit_at[i]) & 1) << p->bits[i];
+    uint32_t v = 0;
+    for (int s = 0; s < p->nsrc; s++) {
+        uint32_t w = p->src_adc[s] ? adc_levels(&B->adc[p->src_dev[s]]) : us_levels(&B->us[p->src_dev[s]]);
+        const uint32_t *put = p->put[s];
+        v |= (put[0] & -(w & 1)) | (put[1] & -((w >> 1) & 1)) | (put[2] & -((w >> 2) & 1))
+           | (put[3] & -((w >> 3) & 1));
+    }
     return v | p->fill;
 }
 

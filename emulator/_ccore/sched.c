@@ -1,7 +1,7 @@
 /* The event queue in C: emulator/sched.py's Scheduler (events ordered by cycle, then by the
  * order they were scheduled; cancelled events stay queued and do nothing).  The heap's top is
  * never a cancelled event (sched_top: heap_pop and sched_cancel drop those that come to the top),
- * so the earliest pending cycle is read without a test.
+ * and the earliest pending cycle is kept (Sched.top) for the run loop to read.
  */
 #include "core.h"
 #include <stdlib.h>
@@ -9,6 +9,7 @@
 static int sched_init(Sched *s, double clock_hz) {
     memset(s, 0, sizeof *s);
     s->clock_hz = clock_hz;
+    s->top = NEVER;
     s->cap = 64;
     s->ev = calloc((size_t)s->cap, sizeof(Event));
     s->free = calloc((size_t)s->cap, sizeof(int32_t));
@@ -29,25 +30,27 @@ static inline int ev_less(const Sched *s, int32_t a, int32_t b) {
     return x->cycle < y->cycle || (x->cycle == y->cycle && x->seq < y->seq);
 }
 
-/* the sifts move a hole instead of swapping: the same comparisons and the same heap as the
- * swapping form (keys are unique: no two events share a sequence number), fewer stores */
-static void heap_push(Sched *s, int32_t id) {
+/* more room: the pool (and its free list), the heap */
+static __attribute__((noinline)) void sched_grow(Sched *s) {
+    if (!s->nfree) {
+        int old = s->cap;
+        s->cap *= 2;
+        s->ev = realloc(s->ev, (size_t)s->cap * sizeof(Event));
+        s->free = realloc(s->free, (size_t)s->cap * sizeof(int32_t));
+        memset(s->ev + old, 0, (size_t)(s->cap - old) * sizeof(Event));
+        for (int i = s->cap - 1; i >= old; i--) s->free[s->nfree++] = i;
+    }
     if (s->nheap == s->heapcap) {
         s->heapcap *= 2;
         s->heap = realloc(s->heap, (size_t)s->heapcap * sizeof(int32_t));
     }
-    int i = s->nheap++;
-    int32_t *h = s->heap;
-    while (i > 0) {
-        int p = (i - 1) / 2;
-        if (!ev_less(s, id, h[p])) break;
-        h[i] = h[p];
-        i = p;
-    }
-    h[i] = id;
 }
 
-/* not inlined: in the run loop's sched_next it costs the loop more than the call */
+/* the sifts move a hole instead of swapping: the same comparisons and the same heap as the
+ * swapping form (keys are unique: no two events share a sequence number), fewer stores */
+
+/* the top out of the heap (its slot is the caller's); not inlined: in the run loop it costs more
+ * than the call */
 static __attribute__((noinline)) int32_t heap_take(Sched *s) {
     int32_t *h = s->heap;
     int32_t top = h[0];
@@ -63,6 +66,7 @@ static __attribute__((noinline)) int32_t heap_take(Sched *s) {
         i = c;
     }
     if (n) h[i] = last;
+    s->top = n ? s->ev[h[0]].cycle : NEVER;
     return top;
 }
 
@@ -86,28 +90,33 @@ static inline int32_t heap_pop(Sched *s) {
 
 /* the cycle of the earliest pending event */
 static inline int64_t sched_next(const Sched *s) {
-    return s->nheap ? s->ev[s->heap[0]].cycle : NEVER;
+    return s->top;
 }
 
 /* schedule; returns a handle (generation << 32 | slot) that stays valid for sched_cancel after
  * the slot is reused; *earlier is set when the event is earlier than every pending one */
 static int64_t sched_at(Sched *s, int64_t cycle, int32_t kind, int32_t a, int64_t b, int *earlier) {
     if (cycle < s->now) cycle = s->now;
-    if (!s->nfree) {
-        int old = s->cap;
-        s->cap *= 2;
-        s->ev = realloc(s->ev, (size_t)s->cap * sizeof(Event));
-        s->free = realloc(s->free, (size_t)s->cap * sizeof(int32_t));
-        memset(s->ev + old, 0, (size_t)(s->cap - old) * sizeof(Event));
-        for (int i = s->cap - 1; i >= old; i--) s->free[s->nfree++] = i;
-    }
+    if (__builtin_expect(!s->nfree || s->nheap == s->heapcap, 0)) sched_grow(s);
     int64_t nxt = sched_next(s);
     int32_t id = s->free[--s->nfree];
     Event *e = &s->ev[id];
     e->cycle = cycle; e->seq = s->seq++; e->kind = kind; e->a = a; e->b = b;
     e->cancelled = 0; e->live = 1;
     if (earlier) *earlier = cycle < nxt;
-    heap_push(s, id);
+    /* into the heap (the sift up): its sequence number is the largest yet (seq only grows), so
+     * it is less than a parent (ev_less) exactly when its cycle is earlier */
+    int i = s->nheap++;
+    int32_t *h = s->heap;
+    const Event *ev = s->ev;
+    while (i > 0) {
+        int p = (i - 1) / 2;
+        if (cycle >= ev[h[p]].cycle) break;
+        h[i] = h[p];
+        i = p;
+    }
+    h[i] = id;
+    if (!i) s->top = cycle;
     return ((int64_t)(e->gen & 0x3FFFFFFFu) << 32) | id;
 }
 

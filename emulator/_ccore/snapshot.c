@@ -139,8 +139,9 @@ static void sched_load(Rd *r, Sched *s) {
     double hz = s->clock_hz;
     *s = c;
     s->ev = ev; s->free = fr; s->heap = heap; s->clock_hz = hz;
-    if (c.nfree > c.cap || c.nheap > c.heapcap) r->fail = 1;
-    else sched_top(s);          /* a state saved before the top was kept pending (sched.c) */
+    if (c.nfree > c.cap || c.nheap > c.heapcap) { r->fail = 1; return; }
+    s->top = s->nheap ? s->ev[s->heap[0]].cycle : NEVER;
+    sched_top(s);               /* a state saved before the top was kept pending (sched.c) */
 }
 
 /* ---- the canonical form (the state hash): what the queue will do, not how it is stored ------

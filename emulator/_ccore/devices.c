@@ -14,7 +14,7 @@
  * Two fast paths give the same answers in fewer steps, each with a switch (board_set_flag) and a
  * both-ways board test (tests/emulator/test_ccore_board_paths.py): line_walk (a line without a
  * break: the receiver walks the data waveform alone) and host_check (a host end's receiver queues
- * one event a character; host_catch_up runs the start-bit check when it is due).
+ * no event for a character; host_catch_up runs its start-bit check and its finish when due).
  */
 #include "core.h"
 #include <math.h>
@@ -34,14 +34,33 @@ enum { EV_RX_CHECK = EV_DEVICE_BASE, EV_RX_FINISH, EV_RX_MARK, EV_US_TRANSFER, E
 _Static_assert(MARK == 1 && SPACE == 0, "serialline.py's MARK and SPACE are 1 and 0");
 
 /* ---- step functions (serialline.py _step / _at) ------------------------------------------ */
-typedef struct { int64_t *t; uint8_t *v; int n, cap; } Steps;
+/* the steps are t[0 .. n - 1], v[0 .. n - 1]; the allocations start off entries before t and v
+ * (pruning moves t and v forward instead of the steps back), cap entries from t and v on */
+typedef struct { int64_t *t; uint8_t *v; int n, cap, off; } Steps;
+
+/* room for `need` steps from t on: the pruned entries are taken back first, then it grows */
+static __attribute__((noinline)) void steps_reserve(Steps *s, int need) {
+    if (s->off) {
+        int64_t *t0 = s->t - s->off; uint8_t *v0 = s->v - s->off;
+        memmove(t0, s->t, (size_t)s->n * sizeof(int64_t));
+        memmove(v0, s->v, (size_t)s->n);
+        s->t = t0; s->v = v0; s->cap += s->off; s->off = 0;
+        if (need <= s->cap) return;
+    }
+    int cap = s->cap > 64 ? s->cap : 64;         /* a few characters' steps between compactions */
+    while (cap < need) cap *= 2;
+    s->t = realloc(s->t, (size_t)cap * sizeof(int64_t));
+    s->v = realloc(s->v, (size_t)cap);
+    s->cap = cap;
+}
+
+static void steps_free(Steps *s) {
+    free(s->t - s->off); free(s->v - s->off);
+    s->t = NULL; s->v = NULL; s->n = s->cap = s->off = 0;
+}
 
 static void steps_push(Steps *s, int64_t t, uint8_t v) {
-    if (s->n == s->cap) {
-        s->cap = s->cap ? s->cap * 2 : 16;
-        s->t = realloc(s->t, (size_t)s->cap * sizeof(int64_t));
-        s->v = realloc(s->v, (size_t)s->cap);
-    }
+    if (s->n == s->cap) steps_reserve(s, s->n + 1);
     s->t[s->n] = t; s->v[s->n] = v; s->n++;
 }
 
@@ -85,18 +104,15 @@ static inline uint8_t steps_at(const Steps *s, int64_t t) {
     return s->v[i < 0 ? 0 : i];
 }
 
-static void steps_prune(Steps *s, int64_t t) {
-    int i = bisect_right(s, t) - 1;
+/* drops the steps before the last one at or before t; returns bisect_right(s, t) of what is
+ * left (1 when anything was dropped: the step kept is the one at or before t) */
+static inline __attribute__((always_inline)) int steps_prune(Steps *s, int64_t t) {
+    int br = bisect_right(s, t), i = br - 1;
     if (i > 0) {
-        int n = s->n - i;
-        if (n <= STEPS_SCAN) {                   /* the usual few: no library call */
-            for (int k = 0; k < n; k++) { s->t[k] = s->t[k + i]; s->v[k] = s->v[k + i]; }
-        } else {
-            memmove(s->t, s->t + i, (size_t)n * sizeof(int64_t));
-            memmove(s->v, s->v + i, (size_t)n);
-        }
-        s->n = n;
+        s->t += i; s->v += i; s->off += i; s->cap -= i; s->n -= i;
+        return 1;
     }
+    return br;
 }
 
 /* ---- the board's state ------------------------------------------------------------------- */
@@ -115,10 +131,13 @@ typedef struct {
     int64_t ev, ev_mark;
     int waiting; int64_t waiting_from;
     int in_break; int64_t break_from;
-    int64_t samples[16]; int nsamples;
+    int64_t sample0, sample_step; int nsamples;   /* the samples (AsyncReceiver._samples):
+                                                     sample0 + k sample_step, k < nsamples */
     int frame_bits, frame_parity;
-    int merged; int64_t check_cycle;   /* a host end's receiver: its start-bit check is due at
-                                          check_cycle and runs in host_catch_up (host_check) */
+    int merged; int64_t check_cycle, finish_cycle;
+                                /* a host end's receiver (host_check): 1 its start-bit check is
+                                   due at check_cycle, then its finish at finish_cycle, 2 the
+                                   finish alone is due; host_catch_up runs them (no event) */
 } Receiver;
 
 typedef struct {
@@ -216,6 +235,10 @@ typedef struct {
 typedef struct {
     int name; uint32_t fill;
     int bits[32], sig[32], dev[32], nbits;
+    /* the read's plan (status_plan, at the first read): the devices the bits come from, each
+     * read once as a word of its levels (an 8251A's us_levels, an AD1671's adc_levels), and
+     * for each device the port's bits that show its level j (put[device][j]) */
+    int planned, nsrc, src_dev[32], src_adc[32]; uint32_t put[32][4];
 } StatusPort;
 
 typedef struct {
@@ -256,11 +279,12 @@ typedef struct {
     int probing;
     struct Probe { int64_t tick; int32_t sig, value; } *probe; int64_t nprobe, capprobe;
     /* the switch of the receivers' walks on a line without a break (rx_hunt, line_levels_at:
-     * the data waveform alone, one index walking forward) and how often they were taken: on (1,
+     * the data waveform alone, an index walking forward; line_levels_at: each step sets the
+     * samples from the first one at or after it) and how often they were taken: on (1,
      * the default) or off (set_flag "line_walk": the tests' comparison with the general searches) */
     int line_walk; int64_t line_walk_taken;
-    /* the switch of the host ends' one event a character (host_check): on (1, the default) or
-     * off (set_flag "host_check": the tests' comparison with a check event and a finish event) */
+    /* the switch of the host ends' characters without events (host_check): on (1, the default)
+     * or off (set_flag "host_check": the tests' comparison with a check event and a finish event) */
     int host_check; int64_t host_check_taken;
 } Board;
 
@@ -345,33 +369,36 @@ static uint8_t line_level_at(const Line *l, int64_t t) {
     return steps_at(&l->d, t);
 }
 
-/* line_level_at at each of n increasing times ts (n <= 16), as bits: bit k is the level at
- * ts[k].  One bisection per waveform, then a walk (the index of the last step at or before t
- * only moves forward as t grows) */
+/* line_level_at at the n times first + k step (2 <= n <= 16: a receiver's samples), as bits:
+ * bit k is the level at the time k.  One bisection per waveform, then a walk (the index of the
+ * last step at or before t only moves forward as t grows) */
 static inline int steps_walk(const Steps *s, int i, int64_t t) {
     while (i < s->n && s->t[i] <= t) i++;
     return i;
 }
 
-static uint32_t line_levels_at(Board *b, const Line *l, const int64_t *ts, int n) {
+static uint32_t line_levels_at(Board *b, const Line *l, int64_t first, int64_t step, int n) {
     const Steps *bt = &l->b, *d = &l->d;
     uint32_t w = 0;
     if (bt->n == 1 && b->line_walk) {            /* the break override is one level throughout */
         b->line_walk_taken++;
         if (bt->v[0]) return 0;                  /* SPACE at every time */
-        int i = bisect_right(d, ts[0]), nd = d->n;
-        uint32_t lvl = d->v[i - 1 < 0 ? 0 : i - 1];
-        for (int k = 0; k < n; k++) {
-            int64_t t = ts[k];
-            while (i < nd && d->t[i] <= t) lvl = d->v[i++];
-            w |= lvl << k;
+        /* the level at the first time, then each later step up to the last one sets the
+         * times from the first one at or after it: k = ceil((t - first) / step) */
+        int64_t last = first + (n - 1) * step;
+        int i = bisect_right(d, first), nd = d->n;
+        uint32_t all = (1u << n) - 1;
+        w = d->v[i - 1 < 0 ? 0 : i - 1] ? all : 0;
+        for (; i < nd && d->t[i] <= last; i++) {
+            uint32_t from = all & ~((1u << ((d->t[i] - first + step - 1) / step)) - 1);
+            w = d->v[i] ? w | from : w & ~from;
         }
         return w;
     }
-    int j = bisect_right(bt, ts[0]);
-    int i = bisect_right(d, ts[0]);
+    int j = bisect_right(bt, first);
+    int i = bisect_right(d, first);
     for (int k = 0; k < n; k++) {
-        int64_t t = ts[k];
+        int64_t t = first + k * step;
         j = steps_walk(bt, j, t);
         if (bt->v[j - 1 < 0 ? 0 : j - 1]) continue;          /* SPACE */
         i = steps_walk(d, i, t);
@@ -407,10 +434,9 @@ static int line_find_at(const Line *l, int64_t t_from, int want, int64_t *out) {
 }
 
 static void line_changed(Machine *m, int li) {
-    Line *l = &B->lines[li];
-    int ls[4], n = l->nl;
-    for (int k = 0; k < n; k++) ls[k] = l->listeners[k];
-    for (int k = 0; k < n; k++) rx_line_changed(m, ls[k]);
+    /* the listeners are the line's receivers, fixed when the board is built (new_receiver) */
+    const Line *l = &B->lines[li];
+    for (int k = 0; k < l->nl; k++) rx_line_changed(m, l->listeners[k]);
 }
 
 static void line_before(Machine *m, int li) {
@@ -418,12 +444,14 @@ static void line_before(Machine *m, int li) {
     for (int k = 0; k < l->nb; k++) host_catch_up(m, l->before[k]);
 }
 
-static void line_prune(Line *l, int64_t t) {
-    steps_prune(&l->d, t);
+/* returns bisect_right(data waveform, t) after the pruning */
+static inline __attribute__((always_inline)) int line_prune(Line *l, int64_t t) {
+    int i = steps_prune(&l->d, t);
     if (l->b.n > 1) steps_prune(&l->b, t);      /* one step: nothing before it to drop */
+    return i;
 }
 
-static void line_planned(Machine *m, int li, int64_t t0) {
+static inline __attribute__((always_inline)) void line_planned(Machine *m, int li, int64_t t0) {
     Line *l = &B->lines[li];
     if (l->d.n > LINE_HISTORY_STEPS && !B->probing)      /* probing: Python takes it */
         line_prune(l, l->has_horizon ? l->horizon : t0);
@@ -439,40 +467,45 @@ static int64_t line_release_at(Machine *m, int li, int64_t t0) {
     return t0;
 }
 
-/* serialline.py frame_shape: the level changes of one character */
-typedef struct { int n; int nch; int k[16]; uint8_t lv[16]; } Shape;
+/* serialline.py frame_shape: the level changes of one character, as bits: bit k of w is the
+ * level of cell k (start SPACE, the data bits LSB first, the parity bit, the stop MARK), bit k of
+ * ch says cell k's level differs from cell k - 1's (cell 0, the start bit, is changes[0]); n is
+ * the cells before the stop bits */
+typedef struct { uint32_t w, ch; int n; } Shape;
 
 static int parity_bit(uint32_t value, int bits, int parity) {   /* PARITY_ODD or PARITY_EVEN */
     int ones = __builtin_popcount(value & ((1u << bits) - 1));
     return parity == PARITY_EVEN ? (ones & 1) : 1 - (ones & 1);
 }
 
-static void frame_shape(uint32_t value, int bits, int parity, Shape *s) {
-    /* the levels as bits of w: bit k is the level of cell k (start SPACE, the data bits LSB
-     * first, the parity bit, the stop MARK); a change is a bit that differs from the one below */
+static inline void frame_shape(uint32_t value, int bits, int parity, Shape *s) {
     int nl = bits + 2 + (parity != 0);
     uint32_t w = (value & ((1u << bits) - 1)) << 1;
     if (parity) w |= (uint32_t)parity_bit(value, bits, parity) << (bits + 1);
     w |= 1u << (nl - 1);                         /* MARK == 1, SPACE == 0 (gen_devices.h) */
-    uint32_t ch = (w ^ (w << 1)) & ((1u << nl) - 2u);
+    s->w = w;
+    s->ch = (w ^ (w << 1)) & ((1u << nl) - 2u);
     s->n = nl - 1;
-    s->k[0] = 0; s->lv[0] = SPACE;
-    int c = 1;
-    while (ch) {
-        int k = __builtin_ctz(ch);
-        s->k[c] = k; s->lv[c++] = (uint8_t)((w >> k) & 1);
-        ch &= ch - 1;
-    }
-    s->nch = c;
 }
 
 static int64_t line_drive_frame_at(Machine *m, int li, int64_t t0, const Shape *sh, int64_t cell,
                                    int64_t stop) {
     line_before(m, li);
     Line *l = &B->lines[li];
-    l->d.n = bisect_left(&l->d, t0);
-    if (!l->d.n || l->d.v[l->d.n - 1] != SPACE) steps_push(&l->d, t0, SPACE);
-    for (int c = 1; c < sh->nch; c++) steps_push(&l->d, t0 + sh->k[c] * cell, sh->lv[c]);
+    Steps *d = &l->d;
+    int n = bisect_left(d, t0);
+    d->n = n;
+    int need = n + 2 + sh->n;                    /* the start bit and at most sh->n + 1 changes */
+    if (need > d->cap) steps_reserve(d, need);
+    int64_t *ts = d->t; uint8_t *vs = d->v;
+    if (!n || vs[n - 1] != SPACE) { ts[n] = t0; vs[n] = SPACE; n++; }   /* the start bit */
+    uint32_t ch = sh->ch, w = sh->w;
+    while (ch) {
+        int k = __builtin_ctz(ch);
+        ts[n] = t0 + k * cell; vs[n] = (uint8_t)((w >> k) & 1); n++;
+        ch &= ch - 1;
+    }
+    d->n = n;
     line_planned(m, li, t0);
     return t0 + sh->n * cell + stop;
 }
@@ -503,7 +536,7 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     Line *l = &B->lines[x->line];
     x->waiting = 0;
     l->has_horizon = 1; l->horizon = t_from;
-    if (!B->probing) line_prune(l, t_from);        /* probing: Python takes the history */
+    int i0 = B->probing ? -1 : line_prune(l, t_from);  /* probing: Python takes the history */
     int64_t t = t_from, t_det;
     if (l->b.n == 1 && !l->b.v[0] && B->line_walk) {
         B->line_walk_taken++;
@@ -511,7 +544,7 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
          * index walking forward with t (the waveform alternates, so the step after a MARK is a
          * SPACE) */
         const Steps *d = &l->d;
-        int i = bisect_right(d, t);
+        int i = i0 >= 0 ? i0 : bisect_right(d, t);       /* t == t_from */
         for (;;) {
             int64_t t_space;
             if (d->v[i ? i - 1 : 0] == SPACE) t_space = t;
@@ -535,24 +568,24 @@ static void rx_hunt(Machine *m, int r, int64_t t_from) {
     int64_t step = (int64_t)x->factor * x->period;
     int n = 1 + x->data_bits + (x->parity != 0) + 1;
     x->frame_bits = x->data_bits; x->frame_parity = x->parity;
-    x->nsamples = n;
-    for (int k = 0; k < n; k++) x->samples[k] = first + k * step;
+    x->nsamples = n; x->sample0 = first; x->sample_step = step;
+    int64_t last = first + (n - 1) * step;
     if (x->validate && x->queue && !x->in_break && B->host_check) {
         /* a host end's receiver (its own queue, where nothing else is pending while it is not in
-         * a break): the finish event alone, the check that would come first due at check_cycle,
-         * run by host_catch_up before anything at or after it; the cycles as the two events
+         * a break): no event; the check due at check_cycle, then the finish at finish_cycle,
+         * run by host_catch_up before anything at or after them; the cycles as the two events
          * would have them (sched_at: not before the queue's now) */
         Sched *q = &B->hosts[x->queue - 1].q;
-        int64_t cc = rx_cycle(m, first), fc = rx_cycle(m, x->samples[n - 1]);
+        int64_t cc = rx_cycle(m, first), fc = rx_cycle(m, last);
         if (cc < q->now) cc = q->now;
         if (fc < cc) fc = cc;
-        x->merged = 1; x->check_cycle = cc;
-        x->ev = sched_at(q, fc, EV_RX_FINISH, r, 0, NULL);
+        x->merged = 1; x->check_cycle = cc; x->finish_cycle = fc;
+        x->ev = -1;
         B->host_check_taken++;
     } else if (x->validate) {
         x->ev = q_at(m, x->queue, rx_cycle(m, first), EV_RX_CHECK, r, 0);
     } else {
-        x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[n - 1]), EV_RX_FINISH, r, 0);
+        x->ev = q_at(m, x->queue, rx_cycle(m, last), EV_RX_FINISH, r, 0);
     }
 }
 
@@ -603,9 +636,10 @@ static void rx_mark_seen(Machine *m, int r) {
 
 static void rx_check_start(Machine *m, int r) {
     Receiver *x = &B->rx[r];
-    int64_t s0 = x->samples[0];
+    int64_t s0 = x->sample0;
     if (line_level_at(&B->lines[x->line], s0) != SPACE) { x->ev = -1; rx_hunt(m, r, s0); return; }
-    x->ev = q_at(m, x->queue, rx_cycle(m, x->samples[x->nsamples - 1]), EV_RX_FINISH, r, 0);
+    x->ev = q_at(m, x->queue, rx_cycle(m, s0 + (x->nsamples - 1) * x->sample_step), EV_RX_FINISH,
+                 r, 0);
 }
 
 static void rx_finish(Machine *m, int r) {
@@ -613,12 +647,12 @@ static void rx_finish(Machine *m, int r) {
     x->ev = -1;
     const Line *l = &B->lines[x->line];
     int n = x->nsamples;
-    uint32_t lv = line_levels_at(B, l, x->samples, n);    /* bit k: the level at sample k */
+    uint32_t lv = line_levels_at(B, l, x->sample0, x->sample_step, n);   /* bit k: sample k's */
     int bits = x->frame_bits, parity = x->frame_parity;
     uint32_t value = (lv >> 1) & ((1u << bits) - 1);
     int pe = 0;
     if (parity) pe = (int)((lv >> (1 + bits)) & 1) != parity_bit(value, bits, parity);
-    int64_t stop = x->samples[n - 1];
+    int64_t stop = x->sample0 + (n - 1) * x->sample_step;
     int all_space = lv == 0;                     /* SPACE == 0 */
     int fe = !((lv >> (n - 1)) & 1);
     if (all_space && !x->in_break) {
@@ -661,16 +695,15 @@ static void htx_send(Machine *m, int k) {
     htx_plan(m, k);
 }
 
-/* a host end's pending start-bit check (rx_hunt: merged): rx_check_start at its cycle; the
- * finish event it would schedule is queued already (cancelled when the start was false) */
+/* a host end's pending start-bit check (rx_hunt: merged 1): rx_check_start at its cycle; the
+ * finish it would schedule is due at finish_cycle already (dropped when the start was false) */
 static void host_check(Machine *m, int r, Sched *q) {
     Receiver *x = &B->rx[r];
-    x->merged = 0;
+    x->merged = 2;
     q->now = x->check_cycle;
-    int64_t s0 = x->samples[0];
+    int64_t s0 = x->sample0;
     if (line_level_at(&B->lines[x->line], s0) != SPACE) {
-        sched_cancel(q, x->ev);
-        x->ev = -1;
+        x->merged = 0;
         rx_hunt(m, r, s0);
     }
 }
@@ -681,10 +714,19 @@ static void host_catch_up(Machine *m, int hi) {
     int64_t cycle = m->s.now;
     int r = h->receiver;
     /* emulator.sched Scheduler.run_due on the host's own queue; a merged check is due before
-     * the finish event that follows it (the only other event then) */
+     * the finish that follows it, and nothing is queued meanwhile */
     for (;;) {
-        if (B->rx[r].merged && B->rx[r].check_cycle <= cycle) {
+        Receiver *x = &B->rx[r];
+        if (x->merged == 1 && x->check_cycle <= cycle) {
             host_check(m, r, q);
+            h = &B->hosts[hi];
+            q = &h->q;
+            continue;
+        }
+        if (x->merged == 2 && x->finish_cycle <= cycle) {
+            x->merged = 0;
+            q->now = x->finish_cycle;
+            rx_finish(m, r);
             h = &B->hosts[hi];
             q = &h->q;
             continue;
@@ -716,11 +758,15 @@ static void host_on_char(Machine *m, int hi, int64_t stop, uint32_t value, int p
 
 /* the four outputs as bits (bit i: txrdy, rxrdy, txempty, syndet, the order of line_ids) */
 static inline uint32_t us_levels(const Usart *u) {
+    /* txrdy: TxRDY, TxEN and CTS; rxrdy: RxRDY and RxE; txempty; syndet (the status bits'
+     * places, gen_devices.h, let each be shifted into its own) */
+    _Static_assert(ST_TXRDY == 1 && CMD_TXEN == 1 && ST_RXRDY == 2 && CMD_RXE == 4
+                   && ST_TXEMPTY == 4 && ST_SYNDET == 64, "us_levels' shifts");
     uint32_t st = u->st, cmd = u->cmd;
-    return (uint32_t)((st & ST_TXRDY) && (cmd & CMD_TXEN) && u->cts_asserted)
-         | (uint32_t)((st & ST_RXRDY) && (cmd & CMD_RXE)) << 1
-         | (uint32_t)((st & ST_TXEMPTY) != 0) << 2
-         | (uint32_t)((st & ST_SYNDET) != 0) << 3;
+    return (st & cmd & (u->cts_asserted != 0))
+         | (st & (cmd >> 1) & 2)
+         | (st & 4)
+         | ((st >> 3) & 8);
 }
 
 static void us_update_pins(Machine *m, int k) {
@@ -745,12 +791,9 @@ static void us_configure_receiver(Machine *m, int k) {
                  u->parity);
 }
 
-static void us_check_txc(Machine *m, int k) {
+static __attribute__((noinline)) void us_check_txc_now(Machine *m, int k, int64_t div) {
     Usart *u = &B->us[k];
-    if (!u->factor) return;
     Baud *b = &B->baud[u->baud];
-    int64_t div = b->latch & 0xFF ? b->latch & 0xFF : 256;
-    if (div == u->txc_checked_div && u->factor == u->txc_checked_factor) return;
     u->txc_checked_div = div; u->txc_checked_factor = u->factor;
     int li = u->factor == 1 ? 0 : u->factor == 16 ? 1 : 2;
     /* baud.py txc_above: osc / N > a / b  <=>  osc b > a N, exactly */
@@ -759,6 +802,16 @@ static void us_check_txc(Machine *m, int k) {
         u->txc_reported_div = div; u->txc_reported_factor = u->factor;
         dev_report(m, RD_US_TXC, u->name, div, u->factor, 0, 0, 0);
     }
+}
+
+/* the TxC check when the divisor or the factor changed since the last one */
+static inline void us_check_txc(Machine *m, int k) {
+    Usart *u = &B->us[k];
+    if (!u->factor) return;
+    uint32_t latch = B->baud[u->baud].latch & 0xFF;
+    int64_t div = latch ? latch : 256;
+    if (div == u->txc_checked_div && u->factor == u->txc_checked_factor) return;
+    us_check_txc_now(m, k, div);
 }
 
 static void us_plan_character(Machine *m, int k, int64_t start) {
@@ -1090,14 +1143,16 @@ static void adc_start(Machine *m, int k) {
     double v = mux_output(m, x, &vin, &hv);
     double target = !x->enabled ? v : (hv ? vin : analog(m, x, n));
     double err = v - target;
-    double since = mux_now(m) - x->t_switch;
-    double needed = x->t_transition;
-    if (x->step_v > tol) needed += mux_tau(x, n) * log(x->step_v / tol);
     int connected = x->inputs[n].kind != 0;
     int settled = fabs(err) <= tol;
     if (!x->enabled) dev_report(m, RD_ADC_MUX_OFF, a->name, 0, 0, 0, 0, 0);
     else if (!connected) dev_report(m, RD_ADC_NOT_CONNECTED, a->name, n, 0, 0, 0, 0);
-    else if (!settled) dev_report(m, RD_ADC_NOT_SETTLED, a->name, n, 0, since, err, needed);
+    else if (!settled) {            /* the report's numbers (only it reads them) */
+        double since = mux_now(m) - x->t_switch;
+        double needed = x->t_transition;
+        if (x->step_v > tol) needed += mux_tau(x, n) * log(x->step_v / tol);
+        dev_report(m, RD_ADC_NOT_SETTLED, a->name, n, 0, since, err, needed);
+    }
     /* ad1671.py _scalar_code (finite volts; a trace never gives others) */
     uint32_t word; int otr;
     if (isfinite(v)) {
@@ -1149,28 +1204,34 @@ static uint32_t adc_read(Machine *m, int k, int start, uint32_t addr) {
 }
 
 /* ---- status and LED ports (ports.py), the open bus (board.py OpenBus) ------------------------ */
-static int signal_of(Machine *m, int sig, int dev) {
-    switch (sig) {
-    case SIG_ADC_BUSY: return B->adc[dev].busy;
-    case SIG_ADC_DAV: return B->adc[dev].dav;
-    case SIG_ADC_OTR: return B->adc[dev].otr;
-    default: return (us_levels(&B->us[dev]) >> (sig - SIG_US_TXRDY)) & 1;
+/* an AD1671's signals as bits: bit sig - SIG_ADC_BUSY is signal sig (busy, dav, otr) */
+static inline uint32_t adc_levels(const Adc *a) {
+    _Static_assert(SIG_ADC_DAV == SIG_ADC_BUSY + 1 && SIG_ADC_OTR == SIG_ADC_BUSY + 2,
+                   "the converter's signals are in the order of adc_levels");
+    return (uint32_t)(a->busy != 0) | (uint32_t)(a->dav != 0) << 1 | (uint32_t)(a->otr != 0) << 2;
+}
+
+static void status_plan(StatusPort *p) {
+    p->nsrc = 0;
+    memset(p->put, 0, sizeof p->put);
+    for (int i = 0; i < p->nbits; i++) {
+        int adc = p->sig[i] < SIG_US_TXRDY, s = 0;
+        while (s < p->nsrc && !(p->src_dev[s] == p->dev[i] && p->src_adc[s] == adc)) s++;
+        if (s == p->nsrc) { p->src_dev[s] = p->dev[i]; p->src_adc[s] = adc; p->nsrc++; }
+        p->put[s][p->sig[i] - (adc ? SIG_ADC_BUSY : SIG_US_TXRDY)] |= 1u << p->bits[i];
     }
+    p->planned = 1;
 }
 
 static uint32_t status_read(Machine *m, int k) {
     StatusPort *p = &B->status[k];
+    if (!p->planned) status_plan(p);
     uint32_t v = 0;
-    int last_us = -1; uint32_t us_lv = 0;       /* an 8251A's levels, once for its bits */
-    for (int i = 0; i < p->nbits; i++) {
-        int sig = p->sig[i], dev = p->dev[i], on;
-        if (sig >= SIG_US_TXRDY) {
-            if (dev != last_us) { last_us = dev; us_lv = us_levels(&B->us[dev]); }
-            on = (int)((us_lv >> (sig - SIG_US_TXRDY)) & 1);
-        } else {
-            on = signal_of(m, sig, dev) != 0;
-        }
-        v |= (uint32_t)on << p->bits[i];
+    for (int s = 0; s < p->nsrc; s++) {
+        uint32_t w = p->src_adc[s] ? adc_levels(&B->adc[p->src_dev[s]]) : us_levels(&B->us[p->src_dev[s]]);
+        const uint32_t *put = p->put[s];
+        v |= (put[0] & -(w & 1)) | (put[1] & -((w >> 1) & 1)) | (put[2] & -((w >> 2) & 1))
+           | (put[3] & -((w >> 3) & 1));
     }
     return v | p->fill;
 }
@@ -1255,7 +1316,7 @@ static void board_free(Machine *m) {
     Board *b = (Board *)m->board;
     if (!b) return;
     for (int i = 0; i < b->nlines; i++) {
-        free(b->lines[i].d.t); free(b->lines[i].d.v); free(b->lines[i].b.t); free(b->lines[i].b.v);
+        steps_free(&b->lines[i].d); steps_free(&b->lines[i].b);
     }
     for (int i = 0; i < b->nhtx; i++) { free(b->htx[i].ticks); free(b->htx[i].cycles); free(b->htx[i].bytes); }
     for (int i = 0; i < b->nhosts; i++) { free(b->hosts[i].rx); sched_free(&b->hosts[i].q); }

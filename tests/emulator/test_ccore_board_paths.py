@@ -18,7 +18,7 @@ def test_a_false_start_at_the_host_decodes_as_on_the_python_core(on):
     """0x55 at 4800 bd into the PC's 9600 bd (divisor 32, tests/peripherals/
     test_usart8251.py's wrong-baud case worked by hand): 0x66 with a framing error, a false start
     (the start check sees the line high), then 0xE6; the host_check path's pending check must
-    throw its finish event away and hunt again as the check event does."""
+    drop its finish and hunt again as the check event does."""
     from peripherals.board import Board
     from peripherals.boardspec import DEFAULT_BOARD, load_board
     from tests.peripherals.test_board import assembled

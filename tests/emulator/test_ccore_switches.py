@@ -22,10 +22,13 @@ The switches (the file and function where each lives):
   lazy_attention  cpu.c wreg: register writes call for the run loops' attention only when they
                   may matter to them (not the condition flags, RS, RC, an interrupt disabled or
                   cleared; GIE, RM, the cache bits, new IE/IF bits, RE and IOF do)
-  line_walk       devices.c rx_hunt, line_levels_at: a receiver's walk on a serial line without
-                  a break follows the data waveform with one index instead of searching both
-  host_check      devices.c host_catch_up: a host end's receiver queues one event a character
-                  (its start-bit check runs when due) instead of a check event and a finish
+  line_walk       devices.c rx_hunt, line_levels_at: a receiver on a serial line without a
+                  break walks the data waveform alone (rx_hunt with one index; line_levels_at
+                  with each step setting the samples from the first one at or after it) instead
+                  of the general searches over both waveforms (line_find_at, line_level_at)
+  host_check      devices.c host_catch_up: a host end's receiver queues no event for a character
+                  (its start-bit check and its finish run in host_catch_up when due) instead of
+                  a check event and a finish event
 """
 from dataclasses import dataclass, field
 

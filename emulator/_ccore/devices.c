@@ -12,7 +12,7 @@
  * (peripherals/timebase.py).  Violations are reports (codes and numbers); their messages are
  * written by the Python device modules (peripherals/cboard.py formats them with those functions).
  * Two fast paths give the same answers in fewer steps, each with a switch (board_set_flag) and a
- * both-ways board test (tests/emulator/test_ccore_board_paths.py): line_walk (a line without a
+ * both-ways board test (tests/emulator/test_ccore_switches.py): line_walk (a line without a
  * break: the receiver walks the data waveform alone) and host_check (a host end's receiver queues
  * no event for a character; host_catch_up runs its start-bit check and its finish when due).
  */

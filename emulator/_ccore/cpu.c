@@ -561,6 +561,9 @@ static void cpu_set_pin(Machine *m, int n, int level) {
         }
         m->ack_at[n] = -1;
     }
+    /* a pin going high (or staying high) only clears IF bits: an interrupt that was not due at
+     * the last check is not due now (Machine.lazy_attention, as wreg's) */
+    if (level && m->lazy_attention) { m->attention_skipped++; return; }
     attention(m);
 }
 

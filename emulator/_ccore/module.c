@@ -545,7 +545,10 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     else if (!strcmp(name, "steady_block")) m->steady_block = v != 0;
     else if (!strcmp(name, "steady_place")) m->steady_place = v != 0;
     else if (!strcmp(name, "steady_ext")) m->steady_ext = v != 0;
-    else if (!strcmp(name, "lazy_attention")) m->lazy_attention = v != 0;
+    else if (!strcmp(name, "lazy_attention")) {
+        m->lazy_attention = v != 0;
+        m->attention_skipped = 0;       /* its count from here (the board's set-up sets pins) */
+    }
     else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;
     else if (!strcmp(name, "c_predecode_dbcond")) m->c_predecode_dbcond = v != 0;
     else if (board_set_flag(m, name, v)) {}

@@ -1,6 +1,7 @@
 """The compiled core's register writes calling for attention only when they may matter to the run
 loops (emulator/_ccore/cpu.c wreg: the condition flags, RS and RC, an interrupt disabled or
-cleared do not stop the loops; GIE, RM, the cache bits, new IE/IF bits, RE and IOF do): the
+cleared do not stop the loops; GIE, RM, the cache bits, new IE/IF bits, RE and IOF do; nor does an
+interrupt pin going high, cpu_set_pin, which can only clear IF bits): the
 firmware on the board, whose interrupt routines save and restore ST, RS, RE and RC and clear IF
 bits, run in 10 ms steps with it on and off, must give the same registers, cycles and
 instructions after every step, the same model totals, budget log, profile, RAM and host bytes;

@@ -287,6 +287,10 @@ struct Machine {
                                            turns it on: set_flag "c_predecode") */
     int c_predecode_dbcond;             /* its timing setting dbcond_ar_in_decode */
     int64_t c_predecoded;               /* answers it gave */
+    int entry_place;                    /* timing.c timing_place_entry for an interrupt entry on
+                                           (1, the default) or off (set_flag "entry_place": the
+                                           tests' comparison with timing_place) */
+    int64_t entry_place_taken;          /* entries it placed */
 };
 
 #endif

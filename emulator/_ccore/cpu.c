@@ -475,14 +475,16 @@ static inline __attribute__((always_inline)) const Op *get_op(Machine *m, uint32
 
 /* ---- interrupts (emulator.cpu CPU._check_interrupts / set_pin / request_interrupt) --------- */
 static int dma_interrupt_seen(Machine *m, int bit);
-static int64_t timing_interrupt(Timing *t, const Access *acc, int nacc);
-static int64_t timing_wake(Timing *t, const Access *acc, int nacc);
+static int64_t timing_interrupt(Timing *t, const Access *acc, int nacc, int64_t *fast);
+static int64_t timing_wake(Timing *t, const Access *acc, int nacc, int64_t *fast);
 
 static void logentry(Machine *m, int kind, int bit, int64_t before, int64_t after, int64_t entry,
                      int64_t match) {
     if (!m->logging) return;
     if (m->nlog == m->caplog) {
-        m->caplog = m->caplog ? m->caplog * 2 : 256;
+        /* from 16384 entries (about 7 s of the board's interrupts and IDLEs): the budget meter
+         * takes the log after a run, and growing it from small sizes cost more than the entries */
+        m->caplog = m->caplog ? m->caplog * 2 : 16384;
         m->log = realloc(m->log, (size_t)m->caplog * sizeof(LogEntry));
     }
     LogEntry *e = &m->log[m->nlog++];
@@ -522,7 +524,9 @@ static __attribute__((noinline)) int take_interrupt(Machine *m) {
         entry = m->cfg.interrupt_entry_cycles;
     } else {
         if (m->t.ee != m->cycles) timing_sync(&m->t, m->cycles);
-        entry = m->idle ? timing_wake(&m->t, m->acc, m->nacc) : timing_interrupt(&m->t, m->acc, m->nacc);
+        int64_t *fast = m->entry_place ? &m->entry_place_taken : NULL;
+        entry = m->idle ? timing_wake(&m->t, m->acc, m->nacc, fast)
+                        : timing_interrupt(&m->t, m->acc, m->nacc, fast);
     }
     m->nacc = 0;
     m->cycles += entry;

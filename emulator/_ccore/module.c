@@ -165,6 +165,7 @@ static int PyMachine_init(PyMachine *self, PyObject *args, PyObject *kw) {
     m->steady_place = 1;
     m->steady_ext = 1;
     m->lazy_attention = 1;
+    m->entry_place = 1;
     Config *c = &m->cfg;
 #define CI(k) if (get_int(cfg, #k, &c->k) < 0) return -1;
     CI(ovm_all_destinations) CI(int_overflow_z_exact) CI(int_ovm_carry_clear) CI(par_mpy_nz_add)
@@ -551,10 +552,19 @@ static PyObject *PyMachine_set_flag(PyMachine *self, PyObject *args) {
     }
     else if (!strcmp(name, "c_predecode")) m->c_predecode = v != 0;
     else if (!strcmp(name, "c_predecode_dbcond")) m->c_predecode_dbcond = v != 0;
+    else if (!strcmp(name, "entry_place")) m->entry_place = v != 0;
     else if (board_set_flag(m, name, v)) {}
     else { PyErr_Format(PyExc_KeyError, "no flag %s", name); return NULL; }
     attention(m);
     Py_RETURN_NONE;
+}
+
+/* the count of interrupt entries timing_place_entry placed (set_flag "entry_place"); kept out
+ * of timing_state, which is the same with it on and off */
+static PyObject *PyMachine_entry_place_taken(PyMachine *self, PyObject *noargs) {
+    (void)noargs;
+    SELF_M;
+    return PyLong_FromLongLong(m->entry_place_taken);
 }
 
 static PyObject *PyMachine_onchip_state(PyMachine *self, PyObject *noargs) {
@@ -1130,6 +1140,7 @@ static PyMethodDef PyMachine_methods[] = {
     {"last_causes", (PyCFunction)PyMachine_last_causes, METH_NOARGS, NULL},
     {"timing_state", (PyCFunction)PyMachine_timing_state, METH_NOARGS, NULL},
     {"steady_ext_taken", (PyCFunction)PyMachine_steady_ext_taken, METH_NOARGS, NULL},
+    {"entry_place_taken", (PyCFunction)PyMachine_entry_place_taken, METH_NOARGS, NULL},
     {"reports", (PyCFunction)PyMachine_reports, METH_NOARGS, NULL},
     {"take_log", (PyCFunction)PyMachine_take_log, METH_NOARGS, NULL},
     {"take_log_bytes", (PyCFunction)PyMachine_take_log_bytes, METH_NOARGS, NULL},

@@ -645,10 +645,20 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
     for (int i = 1; i < nacc; i++) {
         const Access *x = &acc[i];
         if (x->kind != ACC_READ) continue;
-        if (x->external) {
+        if (x->external) {             /* its slots free from r_start (first fit's first try) */
             if (xi >= 0) return -1;
-            int wr = ext_read_slots(t, x, r_start, &xn, &xs, &x_end);
-            if (wr < 0) return -1;
+            int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
+            xn = EXT_READ_CYCLES + wr;
+            size_t fi = (size_t)r_start & (TL_SIZE - 1);
+            if (xn > 8 || fi + 8 > TL_SIZE) return -1;
+#if !(defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
+            return -1;                 /* the counts read as one little-endian word */
+#endif
+            uint64_t word;
+            memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
+            if (word & (0xFFFFFFFFFFFFFFFFull >> (8 * (8 - xn)))) return -1;
+            xs = r_start;
+            x_end = xs + wr;
             xi = i;
             waits += wr;
             if (x_end > r_end) r_end = x_end;
@@ -753,13 +763,88 @@ static inline int64_t timing_cost(Timing *t, const Op *op, const Access *acc, in
     return timing_place(t, base, flush, op->uses, op->writes, acc, nacc);
 }
 
-static int64_t timing_interrupt(Timing *t, const Access *acc, int nacc) {
+/* timing_place for an interrupt entry's accesses (the PC pushed, the vector read: no fetch, no
+ * register written), the board's case: at most two, internal ones (RAM blocks, peripheral bus)
+ * whose slots are free and at most one external read whose slots are free from the read stage
+ * on (where alloc_slots' first fit takes them).  The same arithmetic as timing_place with f_end = fs; -1 before changing
+ * anything when a shape is not covered (an external write, a slot taken, the DMA's slots in the
+ * way: timing_place then).  Machine.entry_place 0 turns it off (set_flag "entry_place";
+ * tests/emulator/test_ccore_entry_place.py compares). */
+static inline __attribute__((always_inline)) int64_t timing_place_entry(
+        Timing *t, int base, int flush, int uses, const Access *acc, int nacc) {
+    if (nacc > 2) return -1;
+    int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
+    int64_t d_start, reg_stall;
+    int64_t r_start = stage_starts(t, fs, uses, &d_start, &reg_stall);
+    int64_t r_end = r_start, waits = 0;
+    int res[2] = {RES_NONE, RES_NONE};
+    int xi = -1, xn = 0;               /* the external read: index, slots from xs, data at x_end */
+    int64_t xs = 0, x_end = 0;
+    for (int i = 0; i < nacc; i++) {   /* timing_place's order: the reads at r_start */
+        const Access *x = &acc[i];
+        if (x->kind == ACC_FETCH) return -1;
+        if (x->kind != ACC_READ) continue;
+        if (x->external) {             /* its slots free from r_start (first fit's first try) */
+            if (xi >= 0) return -1;
+            int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
+            xn = EXT_READ_CYCLES + wr;
+            size_t fi = (size_t)r_start & (TL_SIZE - 1);
+            if (xn > 8 || fi + 8 > TL_SIZE) return -1;
+#if !(defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
+            return -1;                 /* the counts read as one little-endian word */
+#endif
+            uint64_t word;
+            memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
+            if (word & (0xFFFFFFFFFFFFFFFFull >> (8 * (8 - xn)))) return -1;
+            xs = r_start;
+            x_end = xs + wr;
+            xi = i;
+            waits += wr;
+            if (x_end > r_end) r_end = x_end;
+            continue;
+        }
+        int r = block_of(x->addr);
+        res[i] = r;
+        if (r < 0) continue;
+        int same = 1 + (i == 1 && acc[0].kind == ACC_READ && res[0] == r);
+        if (tl_count(&t->busy[r], r_start) + same > t->capacity[r]) return -1;
+    }
+    int64_t e_start = r_end + 1 > t->ee + 1 ? r_end + 1 : t->ee + 1;
+    for (int i = 0; i < nacc; i++) {   /* then the writes at e_start (each ends there, <= ee) */
+        const Access *x = &acc[i];
+        if (x->kind != ACC_WRITE) continue;
+        if (x->external) return -1;
+        int r = block_of(x->addr);
+        res[i] = r;
+        if (r < 0) continue;
+        int same = 1 + (i == 1 && acc[0].kind == ACC_WRITE && !acc[0].external && res[0] == r);
+        if (tl_count(&t->busy[r], e_start) + same > t->capacity[r]) return -1;
+    }
+    /* commit: what timing_place would take and set */
+    if (fs - t->ee < t->min_lookback) t->min_lookback = fs - t->ee;
+    t->dma_delay = 0;
+    t->last_cache = 0;
+    for (int i = 0; i < nacc; i++)
+        if (res[i] >= 0) tl_add(&t->busy[res[i]], acc[i].kind == ACC_READ ? r_start : e_start);
+    if (xi >= 0) ext_commit(t, xs, xn, 0, 1, x_end);
+    return place_finish(t, base, flush, 0, d_start, r_start, e_start, e_start + base - 1,
+                        reg_stall, waits);
+}
+
+/* interrupt entry (emulator.timing TimingModel.interrupt): a CALL-like flush; `fast`: try
+ * timing_place_entry first, counting in *fast what it placed (NULL: off) */
+static int64_t timing_interrupt(Timing *t, const Access *acc, int nacc, int64_t *fast) {
     int n = t->s.interrupt_entry_cycles;
+    if (fast) {
+        timing_window(t);
+        int64_t c = timing_place_entry(t, n, n > FLUSH_REFILL, GROUP_SP, acc, nacc);
+        if (c >= 0) { (*fast)++; return c; }
+    }
     return timing_place(t, n, n > FLUSH_REFILL, GROUP_SP, 0, acc, nacc);
 }
 
-static int64_t timing_wake(Timing *t, const Access *acc, int nacc) {
-    int64_t cyc = timing_interrupt(t, acc, nacc);
+static int64_t timing_wake(Timing *t, const Access *acc, int nacc, int64_t *fast) {
+    int64_t cyc = timing_interrupt(t, acc, nacc, fast);
     int extra = t->s.idle_wakeup_cycles;
     if (extra) {
         timing_advance(t, extra);

@@ -281,7 +281,8 @@ struct Machine {
     int lazy_attention;                 /* cpu.c wreg calls for attention only when the write may
                                            matter to the run loops (1, the default) or after every
                                            write (set_flag "lazy_attention": the tests' comparison) */
-    int64_t attention_skipped;          /* writes it did not call for attention after */
+    int64_t attention_skipped;          /* calls for attention it did not make (writes, pins
+                                           going high, RETIs, events scheduled earlier) */
     int c_predecode;                    /* decode.c c_predecode for new addresses (1) or the
                                            Python predecoder (0, the default until emulator.ccore
                                            turns it on: set_flag "c_predecode") */

@@ -37,10 +37,17 @@ static void report(Machine *m, int kind, int64_t a, int64_t b, int64_t c) {
     report_full(m, kind, a, b, c, 0, 0, 0);
 }
 
+/* an event earlier than every pending one: the run loops must stop at it.  They are only told
+ * where (their limit lowered to it) unless Machine.lazy_attention is off (then they stop now and
+ * the run loop looks again): scheduling changes nothing an interrupt check reads. */
 static int64_t m_sched_at(Machine *m, int64_t cycle, int kind, int32_t a, int64_t b) {
     int earlier = 0;
     int64_t h = sched_at(&m->s, cycle, kind, a, b, &earlier);
-    if (earlier) attention(m);
+    if (earlier) {
+        int64_t at = cycle > m->s.now ? cycle : m->s.now;       /* (sched_at's) */
+        if (!m->lazy_attention) attention(m);
+        else if (at < m->limit) { m->limit = at; m->attention_skipped++; }
+    }
     return h;
 }
 
@@ -409,9 +416,16 @@ static uint32_t idle(Machine *m, uint32_t nxt, int kind2) {
     return nxt;
 }
 
+/* RETI sets GIE: the run loops stop for an interrupt check only when one is pending and enabled
+ * (Machine.lazy_attention; off: always), or when the check would set a level pin's IF bit */
 static inline uint32_t reti(Machine *m, uint32_t pc) {
-    m->r[21] |= ST_GIE;
-    attention(m);
+    uint64_t *R = m->r;
+    R[21] |= ST_GIE;
+    uint64_t lvl = m->cfg.int_pin_level ? (~m->pins & 0xF) : 0;
+    if (m->lazy_attention && !((R[23] | lvl) & R[22] & CPU_INT_MASK) && !(lvl & ~R[23]))
+        m->attention_skipped++;
+    else
+        attention(m);
     return pc & ADDRESS_MASK;
 }
 

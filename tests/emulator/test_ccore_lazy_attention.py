@@ -1,7 +1,9 @@
 """The compiled core's register writes calling for attention only when they may matter to the run
 loops (emulator/_ccore/cpu.c wreg: the condition flags, RS and RC, an interrupt disabled or
 cleared do not stop the loops; GIE, RM, the cache bits, new IE/IF bits, RE and IOF do; nor does an
-interrupt pin going high, cpu_set_pin, which can only clear IF bits): the
+interrupt pin going high, cpu_set_pin, which can only clear IF bits, nor RETI with no interrupt
+pending and enabled, and an event scheduled before every other one lowers the loops' limit to
+it instead of stopping them): the
 firmware on the board, whose interrupt routines save and restore ST, RS, RE and RC and clear IF
 bits, run in 10 ms steps with it on and off, must give the same registers, cycles and
 instructions after every step, the same model totals, budget log, profile, RAM and host bytes;
@@ -34,10 +36,14 @@ CODE = 0x001000
 ISR = CODE + 0x40
 
 
-def _program_run(src: str, core: str, lazy: bool):
+SPIN_ISR = (0x08620007, 0x60000000 | (ISR + 1))                 # LDI 7, R2; BR $
+
+
+def _program_run(src: str, core: str, lazy: bool, isr=SPIN_ISR):
     """A bare machine of `core` running the assembled `src` at CODE (its last line a branch to
-    itself, patched to CODE's address), INT0's vector at ISR (LDI 7, R2 and a branch to itself),
-    for 200 cycles: its state and the compiled core's count of writes not called attention for."""
+    itself, patched to CODE's address), INT0's vector at ISR (the words `isr`: LDI 7, R2 and a
+    branch to itself), for 200 cycles: its state and the compiled core's count of calls for
+    attention skipped."""
     from emulator.asm import assemble
     from emulator.run import bare_reset, build_bare
     r = assemble(src, "t.asm")
@@ -51,8 +57,8 @@ def _program_run(src: str, core: str, lazy: bool):
     for k, w in enumerate(words):
         bus.poke(CODE + k, w)
     bus.poke(0x000001, ISR)                                     # INT0's vector
-    bus.poke(ISR, 0x08620007)                                   # LDI 7, R2
-    bus.poke(ISR + 1, 0x60000000 | (ISR + 1))                   # BR to itself
+    for k, w in enumerate(isr):
+        bus.poke(ISR + k, w)
     cpu.set_reg("sp", RAM1_START + 0x300)
     cpu.pc = CODE
     cpu.run(200)
@@ -78,5 +84,26 @@ def test_an_interrupt_made_takeable_by_a_register_write_is_taken_after_it(name):
     eager, none = _program_run(PROGRAMS[name], "c", False)
     assert ref[0][2] == 7 and ref[1] == ISR + 1               # the ISR ran (R2 = 7) and spins
     assert ref[0][0] == 0 or name == "if"                     # "gie": taken before LDI 5, R0
+    assert lazy == ref and eager == ref
+    assert skipped > 0 and none == 0
+
+
+# RETI sets GIE: an interrupt pending and enabled then is taken right after it (the routine sets
+# INT0's IF bit again on its first two runs: three runs, the third returning to the program);
+# the RETIs with nothing pending do not stop the run loops
+RETI_ISR = "\t.text\n\taddi 1, r2\n\tcmpi 3, r2\n\tbge done\n\tor 1, if\ndone:\treti\n"
+RETI_PROGRAM = ("\t.text\n\tldi 1, ie\n\tor 1, if\n\tor 2000h, st\n\tldi 5, r0\n\tldi 6, r1\n"
+                "\tbr $\n")
+
+
+def test_an_interrupt_pending_at_reti_is_taken_after_it():
+    from emulator.asm import assemble
+    r = assemble(RETI_ISR, "isr.asm")
+    assert r.errors == []
+    isr = list(r.image.sections[0].words)                       # (its branch is PC-relative)
+    ref, _ = _program_run(RETI_PROGRAM, "python", True, isr)
+    lazy, skipped = _program_run(RETI_PROGRAM, "c", True, isr)
+    eager, none = _program_run(RETI_PROGRAM, "c", False, isr)
+    assert ref[0][2] == 3 and ref[0][:2] == [5, 6]            # three runs, then the program
     assert lazy == ref and eager == ref
     assert skipped > 0 and none == 0

@@ -1182,8 +1182,23 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
                 py_events = m->py_events;
                 pcache.pg = 0xFFFFFFFFu;
             }
-            if (m->timed) lean_loop(m, 1, &pcache);
-            else lean_loop(m, 0, &pcache);
+            if (m->timed) {
+                /* the external-fetch run straight from here when it takes the PC (the lean
+                 * loop's first test, which it would make on entry): the lean loop only when the
+                 * run stops before an instruction it cannot do, short of the limit */
+                int ptx = m->ptinfo[m->pc >> PAGE_BITS];
+                if (ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !m->t.cache.enabled) {
+                    int64_t cyc = m->cycles, ins = m->instructions;
+                    uint32_t re_ = (m->r[21] & ST_RM) ? (uint32_t)(m->r[26] & ADDRESS_MASK)
+                                                      : 0xFFFFFFFFu;
+                    int pre = m->profiling ? steady_run_prof(m, &cyc, &ins, &re_, &pcache)
+                                           : steady_run_plain(m, &cyc, &ins, &re_, &pcache);
+                    if (!pre || cyc >= m->limit) continue;
+                }
+                lean_loop(m, 1, &pcache);
+            } else {
+                lean_loop(m, 0, &pcache);
+            }
             continue;
         }
         while (m->cycles < m->limit) {

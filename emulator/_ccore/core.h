@@ -282,12 +282,17 @@ struct Machine {
     int lazy_attention;                 /* cpu.c wreg calls for attention only when the write may
                                            matter to the run loops (1, the default) or after every
                                            write (set_flag "lazy_attention": the tests' comparison) */
-    int64_t attention_skipped;          /* writes it did not call for attention after */
+    int64_t attention_skipped;          /* calls for attention it did not make (writes, pins
+                                           going high, RETIs, events scheduled earlier) */
     int c_predecode;                    /* decode.c c_predecode for new addresses (1) or the
                                            Python predecoder (0, the default until emulator.ccore
                                            turns it on: set_flag "c_predecode") */
     int c_predecode_dbcond;             /* its timing setting dbcond_ar_in_decode */
     int64_t c_predecoded;               /* answers it gave */
+    int entry_place;                    /* timing.c timing_place_entry for an interrupt entry on
+                                           (1, the default) or off (set_flag "entry_place": the
+                                           tests' comparison with timing_place) */
+    int64_t entry_place_taken;          /* entries it placed */
 };
 
 #endif

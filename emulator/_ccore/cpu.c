@@ -37,10 +37,17 @@ static void report(Machine *m, int kind, int64_t a, int64_t b, int64_t c) {
     report_full(m, kind, a, b, c, 0, 0, 0);
 }
 
+/* an event earlier than every pending one: the run loops must stop at it.  They are only told
+ * where (their limit lowered to it) unless Machine.lazy_attention is off (then they stop now and
+ * the run loop looks again): scheduling changes nothing an interrupt check reads. */
 static int64_t m_sched_at(Machine *m, int64_t cycle, int kind, int32_t a, int64_t b) {
     int earlier = 0;
     int64_t h = sched_at(&m->s, cycle, kind, a, b, &earlier);
-    if (earlier) attention(m);
+    if (earlier) {
+        int64_t at = cycle > m->s.now ? cycle : m->s.now;       /* (sched_at's) */
+        if (!m->lazy_attention) attention(m);
+        else if (at < m->limit) { m->limit = at; m->attention_skipped++; }
+    }
     return h;
 }
 
@@ -409,9 +416,16 @@ static uint32_t idle(Machine *m, uint32_t nxt, int kind2) {
     return nxt;
 }
 
+/* RETI sets GIE: the run loops stop for an interrupt check only when one is pending and enabled
+ * (Machine.lazy_attention; off: always), or when the check would set a level pin's IF bit */
 static inline uint32_t reti(Machine *m, uint32_t pc) {
-    m->r[21] |= ST_GIE;
-    attention(m);
+    uint64_t *R = m->r;
+    R[21] |= ST_GIE;
+    uint64_t lvl = m->cfg.int_pin_level ? (~m->pins & 0xF) : 0;
+    if (m->lazy_attention && !((R[23] | lvl) & R[22] & CPU_INT_MASK) && !(lvl & ~R[23]))
+        m->attention_skipped++;
+    else
+        attention(m);
     return pc & ADDRESS_MASK;
 }
 
@@ -475,14 +489,16 @@ static inline __attribute__((always_inline)) const Op *get_op(Machine *m, uint32
 
 /* ---- interrupts (emulator.cpu CPU._check_interrupts / set_pin / request_interrupt) --------- */
 static int dma_interrupt_seen(Machine *m, int bit);
-static int64_t timing_interrupt(Timing *t, const Access *acc, int nacc);
-static int64_t timing_wake(Timing *t, const Access *acc, int nacc);
+static int64_t timing_interrupt(Timing *t, const Access *acc, int nacc, int64_t *fast);
+static int64_t timing_wake(Timing *t, const Access *acc, int nacc, int64_t *fast);
 
 static void logentry(Machine *m, int kind, int bit, int64_t before, int64_t after, int64_t entry,
                      int64_t match) {
     if (!m->logging) return;
     if (m->nlog == m->caplog) {
-        m->caplog = m->caplog ? m->caplog * 2 : 256;
+        /* from 16384 entries (about 7 s of the board's interrupts and IDLEs): the budget meter
+         * takes the log after a run, and growing it from small sizes cost more than the entries */
+        m->caplog = m->caplog ? m->caplog * 2 : 16384;
         m->log = realloc(m->log, (size_t)m->caplog * sizeof(LogEntry));
     }
     LogEntry *e = &m->log[m->nlog++];
@@ -522,7 +538,9 @@ static __attribute__((noinline)) int take_interrupt(Machine *m) {
         entry = m->cfg.interrupt_entry_cycles;
     } else {
         if (m->t.ee != m->cycles) timing_sync(&m->t, m->cycles);
-        entry = m->idle ? timing_wake(&m->t, m->acc, m->nacc) : timing_interrupt(&m->t, m->acc, m->nacc);
+        int64_t *fast = m->entry_place ? &m->entry_place_taken : NULL;
+        entry = m->idle ? timing_wake(&m->t, m->acc, m->nacc, fast)
+                        : timing_interrupt(&m->t, m->acc, m->nacc, fast);
     }
     m->nacc = 0;
     m->cycles += entry;
@@ -561,6 +579,9 @@ static void cpu_set_pin(Machine *m, int n, int level) {
         }
         m->ack_at[n] = -1;
     }
+    /* a pin going high (or staying high) only clears IF bits: an interrupt that was not due at
+     * the last check is not due now (Machine.lazy_attention, as wreg's) */
+    if (level && m->lazy_attention) { m->attention_skipped++; return; }
     attention(m);
 }
 
@@ -1161,8 +1182,23 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
                 py_events = m->py_events;
                 pcache.pg = 0xFFFFFFFFu;
             }
-            if (m->timed) lean_loop(m, 1, &pcache);
-            else lean_loop(m, 0, &pcache);
+            if (m->timed) {
+                /* the external-fetch run straight from here when it takes the PC (the lean
+                 * loop's first test, which it would make on entry): the lean loop only when the
+                 * run stops before an instruction it cannot do, short of the limit */
+                int ptx = m->ptinfo[m->pc >> PAGE_BITS];
+                if (ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !m->t.cache.enabled) {
+                    int64_t cyc = m->cycles, ins = m->instructions;
+                    uint32_t re_ = (m->r[21] & ST_RM) ? (uint32_t)(m->r[26] & ADDRESS_MASK)
+                                                      : 0xFFFFFFFFu;
+                    int pre = m->profiling ? steady_run_prof(m, &cyc, &ins, &re_, &pcache)
+                                           : steady_run_plain(m, &cyc, &ins, &re_, &pcache);
+                    if (!pre || cyc >= m->limit) continue;
+                }
+                lean_loop(m, 1, &pcache);
+            } else {
+                lean_loop(m, 0, &pcache);
+            }
             continue;
         }
         while (m->cycles < m->limit) {

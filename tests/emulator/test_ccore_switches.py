@@ -19,9 +19,14 @@ The switches (the file and function where each lives):
                   from its fetch on) placed without timing_place_one's slot searches
   jump_floor      timing.c timing_jump: a wake-up from IDLE clears the rings only from the cycle
                   the last jump went to (less 2), not from the window's start
-  lazy_attention  cpu.c wreg: register writes call for the run loops' attention only when they
-                  may matter to them (not the condition flags, RS, RC, an interrupt disabled or
-                  cleared; GIE, RM, the cache bits, new IE/IF bits, RE and IOF do)
+  lazy_attention  cpu.c wreg, cpu_set_pin, reti, m_sched_at: the run loops stop only where
+                  something can change for them: register writes to GIE, RM, the cache bits, new
+                  IE/IF bits, RE and IOF (not the condition flags, RS, RC, an interrupt disabled
+                  or cleared); not an interrupt pin going high, nor a RETI with nothing pending
+                  and enabled; an event scheduled before every other lowers the loops' limit
+  entry_place     timing.c timing_place_entry: an interrupt entry (the PC pushed to a free
+                  internal slot, the vector read on a free external bus) placed without
+                  timing_place's loops
   line_walk       devices.c rx_hunt, line_levels_at: a receiver on a serial line without a
                   break walks the data waveform alone (rx_hunt with one index; line_levels_at
                   with each step setting the samples from the first one at or after it) instead
@@ -87,6 +92,9 @@ SWITCHES = [
            # about 1000 interrupts a second, each restoring RS and RC (and ST as it was)
            lambda b: 1000 * SECONDS,
            ("attention_skipped",)),
+    Switch("entry_place", lambda b: b.cpu.m.entry_place_taken(),
+           # the timer tick and the serial interrupts, nearly all placed directly
+           lambda b: 1000 * SECONDS),
     Switch("line_walk", _device_count("line_walk_taken"), _host_bytes, None),
     Switch("host_check", _device_count("host_check_taken"), _host_bytes, None),
 ]

@@ -492,6 +492,23 @@ static inline __attribute__((always_inline)) int ext_read_slots(
     return wr;
 }
 
+/* An external read whose slots are free from r_start itself (first fit's first try, where
+ * timing_place_fx and timing_place_entry take it): its wait states (or -1), its slots `xn`. */
+static inline __attribute__((always_inline)) int ext_read_free_at(
+        const Timing *t, const Access *x, int64_t r_start, int *xn) {
+    int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
+    *xn = EXT_READ_CYCLES + wr;
+    size_t fi = (size_t)r_start & (TL_SIZE - 1);
+    if (*xn > 8 || fi + 8 > TL_SIZE) return -1;
+#if !(defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
+    return -1;                          /* the counts read as one little-endian word */
+#endif
+    uint64_t word;
+    memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
+    if (word & (0xFFFFFFFFFFFFFFFFull >> (8 * (8 - *xn)))) return -1;
+    return wr;
+}
+
 /* An external write from e_start: its wait states (or -1), its slots `xn` from `xs`, one slot
  * more (`xextra`) right after a read, the cycle its E stage lasts to (`end`). */
 static inline __attribute__((always_inline)) int ext_write_slots(
@@ -647,16 +664,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
         if (x->kind != ACC_READ) continue;
         if (x->external) {             /* its slots free from r_start (first fit's first try) */
             if (xi >= 0) return -1;
-            int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
-            xn = EXT_READ_CYCLES + wr;
-            size_t fi = (size_t)r_start & (TL_SIZE - 1);
-            if (xn > 8 || fi + 8 > TL_SIZE) return -1;
-#if !(defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
-            return -1;                 /* the counts read as one little-endian word */
-#endif
-            uint64_t word;
-            memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
-            if (word & (0xFFFFFFFFFFFFFFFFull >> (8 * (8 - xn)))) return -1;
+            int wr = ext_read_free_at(t, x, r_start, &xn);
+            if (wr < 0) return -1;
             xs = r_start;
             x_end = xs + wr;
             xi = i;
@@ -786,16 +795,8 @@ static inline __attribute__((always_inline)) int64_t timing_place_entry(
         if (x->kind != ACC_READ) continue;
         if (x->external) {             /* its slots free from r_start (first fit's first try) */
             if (xi >= 0) return -1;
-            int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
-            xn = EXT_READ_CYCLES + wr;
-            size_t fi = (size_t)r_start & (TL_SIZE - 1);
-            if (xn > 8 || fi + 8 > TL_SIZE) return -1;
-#if !(defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
-            return -1;                 /* the counts read as one little-endian word */
-#endif
-            uint64_t word;
-            memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
-            if (word & (0xFFFFFFFFFFFFFFFFull >> (8 * (8 - xn)))) return -1;
+            int wr = ext_read_free_at(t, x, r_start, &xn);
+            if (wr < 0) return -1;
             xs = r_start;
             x_end = xs + wr;
             xi = i;

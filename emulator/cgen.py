@@ -238,11 +238,11 @@ class CGen:
 
     def read_mem(self, a: str) -> str:
         v = self.tmp("m")
-        self.emit(f"uint32_t {v} = RD({a});")
+        self.emit(f"uint32_t {v} = RDK({a});")
         return v
 
     def write_mem(self, a: str, vexpr: str) -> None:
-        self.emit(f"WR({a}, {vexpr});")
+        self.emit(f"WRK({a}, {vexpr});")
 
     # -- operand values -----------------------------------------------------------------------
     def int_src(self, o: Opnd) -> str:
@@ -644,7 +644,7 @@ def _body(g: CGen) -> None:
             e(f"if ({test}) {{")
             e("    R[20] = (R[20] + 1) & 0xFFFFFFFFu;")
             e("    uint32_t a = (uint32_t)R[20] & 0xFFFFFF;")
-            e(f"    WR(a, {nxt});")
+            e(f"    WRK(a, {nxt});")
             e(f"    return {tgt};")
             e("}")
             e(f"return {nxt};")
@@ -805,9 +805,13 @@ def generate() -> str:
     out.append("")
     out.append("#define C31_NUM_HANDLERS %d" % (len(handler_table()) + 1))
     out.append("")
-    # one function per handler and a table of them (a call through the table, not a switch
-    # inlined into every run loop: the loops keep their state in registers across it, and the
-    # handlers are compiled once)
+    # each handler's body once, as an inline function of the access context ctx_ (RDK/WRK:
+    # CTX_ANY tests the timing model and the access log at each access, CTX_TIMED knows them),
+    # compiled as two functions per handler with a table of each (a call through the table, not
+    # a switch inlined into every run loop: the loops keep their state in registers across it;
+    # inlined into the external-fetch run, the handlers cost it more than the calls): OP_FN for
+    # any run, OP_FN_TIMED for the external-fetch run (exec_op_timed), where nearly every
+    # instruction executes
     out.append("typedef uint32_t (*OpFn)(Machine *m, const Op *op, uint32_t pc);")
     out.append("")
     out.append("static uint32_t op_illegal(Machine *m, const Op *op, uint32_t pc) {")
@@ -820,23 +824,34 @@ def generate() -> str:
         _body(g)
         out.append("")
         out.append(f"/* {f.name} {' '.join(modes)} ({f.sem}) */")
-        out.append(f"static uint32_t op_{hid}(Machine *m, const Op *op, uint32_t pc) {{")
+        out.append(f"static inline __attribute__((always_inline)) uint32_t opk_{hid}("
+                   "Machine *m, const Op *op, uint32_t pc, const int ctx_) {")
         out.append("    uint64_t *R = m->r;")
         out.append("    uint32_t nxt = (pc + 1) & 0xFFFFFF;")
-        out.append("    (void)R; (void)nxt; (void)pc;")
+        out.append("    (void)R; (void)nxt; (void)pc; (void)ctx_;")
         out.extend("    " + ln for ln in g.lines)
         out.append("}")
-    fns = ["op_illegal"] * (len(table) + 2)           # 0: not decoded; the last: illegal
-    for _, hid in table:
-        fns[hid] = f"op_{hid}"
-    out.append("")
-    out.append("static const OpFn OP_FN[C31_NUM_HANDLERS + 1] = {")
-    out.extend(f"    {fn}," for fn in fns)
-    out.append("};")
+        out.append(f"static uint32_t op_{hid}(Machine *m, const Op *op, uint32_t pc) {{ "
+                   f"return opk_{hid}(m, op, pc, CTX_ANY); }}")
+        out.append(f"static uint32_t opt_{hid}(Machine *m, const Op *op, uint32_t pc) {{ "
+                   f"return opk_{hid}(m, op, pc, CTX_TIMED); }}")
+    for table_name, prefix in (("OP_FN", "op_"), ("OP_FN_TIMED", "opt_")):
+        fns = ["op_illegal"] * (len(table) + 2)           # 0: not decoded; the last: illegal
+        for _, hid in table:
+            fns[hid] = f"{prefix}{hid}"
+        out.append("")
+        out.append(f"static const OpFn {table_name}[C31_NUM_HANDLERS + 1] = {{")
+        out.extend(f"    {fn}," for fn in fns)
+        out.append("};")
     out.append("")
     out.append("/* op->h is within the table: the predecoders store at most C31_NUM_HANDLERS (illegal) */")
     out.append("static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {")
     out.append("    return OP_FN[op->h](m, op, pc);")
+    out.append("}")
+    out.append("")
+    out.append("/* exec_op with the timing model on and the access log off (CTX_TIMED) */")
+    out.append("static inline __attribute__((always_inline)) uint32_t exec_op_timed(Machine *m, const Op *op, uint32_t pc) {")
+    out.append("    return OP_FN_TIMED[op->h](m, op, pc);")
     out.append("}")
     return "\n".join(out) + "\n"
 

@@ -213,22 +213,33 @@ static inline __attribute__((always_inline)) void note(Machine *m, uint32_t a, i
     }
 }
 
-static inline __attribute__((always_inline)) uint32_t RD_(Machine *m, uint32_t a) {
+/* the access context of a handler's memory accesses (gen_ops.h RDK/WRK): CTX_ANY tests the timing
+ * model (m->timed) and the access log (m->log_accesses) at each access; CTX_TIMED knows the model
+ * on and the log off (the external-fetch run, steady_run: the timed lean loop's, which runs only
+ * without the access log) */
+enum { CTX_ANY = 0, CTX_TIMED = 1 };
+
+static inline __attribute__((always_inline)) uint32_t RD_(Machine *m, uint32_t a, const int ctx) {
     uint32_t *p = m->rpage[a >> PAGE_BITS];
-    uint32_t v = (p && !m->log_accesses) ? p[a & PAGE_MASK] : bus_read(m, a);
-    if (m->timed) note(m, a, ACC_READ);
+    int logged = ctx == CTX_TIMED ? 0 : m->log_accesses;
+    uint32_t v = (p && !logged) ? p[a & PAGE_MASK] : bus_read(m, a);
+    if (ctx == CTX_TIMED || m->timed) note(m, a, ACC_READ);
     return v;
 }
 
-static inline __attribute__((always_inline)) void WR_(Machine *m, uint32_t a, uint32_t v) {
+static inline __attribute__((always_inline)) void WR_(Machine *m, uint32_t a, uint32_t v,
+                                                      const int ctx) {
     uint32_t *p = m->wpage[a >> PAGE_BITS];
-    if (p && !m->log_accesses) { p[a & PAGE_MASK] = v; invalidate_op(m, a); }
+    int logged = ctx == CTX_TIMED ? 0 : m->log_accesses;
+    if (p && !logged) { p[a & PAGE_MASK] = v; invalidate_op(m, a); }
     else bus_write(m, a, v);
-    if (m->timed) note(m, a, ACC_WRITE);
+    if (ctx == CTX_TIMED || m->timed) note(m, a, ACC_WRITE);
 }
 
-#define RD(a) RD_(m, (a))
-#define WR(a, v) WR_(m, (a), (v))
+#define RD(a) RD_(m, (a), CTX_ANY)
+#define WR(a, v) WR_(m, (a), (v), CTX_ANY)
+#define RDK(a) RD_(m, (a), ctx_)            /* the generated handlers' */
+#define WRK(a, v) WR_(m, (a), (v), ctx_)
 
 /* ---- addressing ------------------------------------------------------------------------- */
 static uint32_t rev24(uint32_t v) {
@@ -868,7 +879,7 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         if (__builtin_expect(!op->h, 0)) { pre = 1; break; }
         m->s.now = cyc;
         m->nacc = 1;                    /* acc[0] is kept for the fetch, the data follow */
-        uint32_t npc = exec_op(m, op, pc);
+        uint32_t npc = exec_op_timed(m, op, pc);
         int nd = m->nacc - 1;
         int flush = 0, base = op->tbase;
         if (op->flags & OPF_FLUSH) {    /* an untaken one does not flush unless set so */

@@ -45,10 +45,10 @@ static uint32_t op_illegal(Machine *m, const Op *op, uint32_t pc) {
 }
 
 /* absi reg reg (absi) */
-static uint32_t op_1(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_1(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -67,14 +67,16 @@ static uint32_t op_1(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_1(Machine *m, const Op *op, uint32_t pc) { return opk_1(m, op, pc, CTX_ANY); }
+static uint32_t opt_1(Machine *m, const Op *op, uint32_t pc) { return opk_1(m, op, pc, CTX_TIMED); }
 
 /* absi dir reg (absi) */
-static uint32_t op_2(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_2(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -93,14 +95,16 @@ static uint32_t op_2(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_2(Machine *m, const Op *op, uint32_t pc) { return opk_2(m, op, pc, CTX_ANY); }
+static uint32_t opt_2(Machine *m, const Op *op, uint32_t pc) { return opk_2(m, op, pc, CTX_TIMED); }
 
 /* absi ind reg (absi) */
-static uint32_t op_3(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_3(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -119,12 +123,14 @@ static uint32_t op_3(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_3(Machine *m, const Op *op, uint32_t pc) { return opk_3(m, op, pc, CTX_ANY); }
+static uint32_t opt_3(Machine *m, const Op *op, uint32_t pc) { return opk_3(m, op, pc, CTX_TIMED); }
 
 /* absi imm reg (absi) */
-static uint32_t op_4(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_4(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -143,12 +149,14 @@ static uint32_t op_4(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_4(Machine *m, const Op *op, uint32_t pc) { return opk_4(m, op, pc, CTX_ANY); }
+static uint32_t opt_4(Machine *m, const Op *op, uint32_t pc) { return opk_4(m, op, pc, CTX_TIMED); }
 
 /* addc reg reg (addc) */
-static uint32_t op_5(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_5(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -169,14 +177,16 @@ static uint32_t op_5(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_5(Machine *m, const Op *op, uint32_t pc) { return opk_5(m, op, pc, CTX_ANY); }
+static uint32_t opt_5(Machine *m, const Op *op, uint32_t pc) { return opk_5(m, op, pc, CTX_TIMED); }
 
 /* addc dir reg (addc) */
-static uint32_t op_6(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_6(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -197,14 +207,16 @@ static uint32_t op_6(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_6(Machine *m, const Op *op, uint32_t pc) { return opk_6(m, op, pc, CTX_ANY); }
+static uint32_t opt_6(Machine *m, const Op *op, uint32_t pc) { return opk_6(m, op, pc, CTX_TIMED); }
 
 /* addc ind reg (addc) */
-static uint32_t op_7(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_7(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -225,12 +237,14 @@ static uint32_t op_7(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_7(Machine *m, const Op *op, uint32_t pc) { return opk_7(m, op, pc, CTX_ANY); }
+static uint32_t opt_7(Machine *m, const Op *op, uint32_t pc) { return opk_7(m, op, pc, CTX_TIMED); }
 
 /* addc imm reg (addc) */
-static uint32_t op_8(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_8(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -251,12 +265,14 @@ static uint32_t op_8(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_8(Machine *m, const Op *op, uint32_t pc) { return opk_8(m, op, pc, CTX_ANY); }
+static uint32_t opt_8(Machine *m, const Op *op, uint32_t pc) { return opk_8(m, op, pc, CTX_TIMED); }
 
 /* addi reg reg (addi) */
-static uint32_t op_9(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_9(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -277,14 +293,16 @@ static uint32_t op_9(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_9(Machine *m, const Op *op, uint32_t pc) { return opk_9(m, op, pc, CTX_ANY); }
+static uint32_t opt_9(Machine *m, const Op *op, uint32_t pc) { return opk_9(m, op, pc, CTX_TIMED); }
 
 /* addi dir reg (addi) */
-static uint32_t op_10(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_10(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -305,14 +323,16 @@ static uint32_t op_10(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_10(Machine *m, const Op *op, uint32_t pc) { return opk_10(m, op, pc, CTX_ANY); }
+static uint32_t opt_10(Machine *m, const Op *op, uint32_t pc) { return opk_10(m, op, pc, CTX_TIMED); }
 
 /* addi ind reg (addi) */
-static uint32_t op_11(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_11(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -333,12 +353,14 @@ static uint32_t op_11(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_11(Machine *m, const Op *op, uint32_t pc) { return opk_11(m, op, pc, CTX_ANY); }
+static uint32_t opt_11(Machine *m, const Op *op, uint32_t pc) { return opk_11(m, op, pc, CTX_TIMED); }
 
 /* addi imm reg (addi) */
-static uint32_t op_12(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_12(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -359,12 +381,14 @@ static uint32_t op_12(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_12(Machine *m, const Op *op, uint32_t pc) { return opk_12(m, op, pc, CTX_ANY); }
+static uint32_t opt_12(Machine *m, const Op *op, uint32_t pc) { return opk_12(m, op, pc, CTX_TIMED); }
 
 /* ash reg reg (ash) */
-static uint32_t op_13(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_13(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -379,14 +403,16 @@ static uint32_t op_13(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_13(Machine *m, const Op *op, uint32_t pc) { return opk_13(m, op, pc, CTX_ANY); }
+static uint32_t opt_13(Machine *m, const Op *op, uint32_t pc) { return opk_13(m, op, pc, CTX_TIMED); }
 
 /* ash dir reg (ash) */
-static uint32_t op_14(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_14(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -401,14 +427,16 @@ static uint32_t op_14(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_14(Machine *m, const Op *op, uint32_t pc) { return opk_14(m, op, pc, CTX_ANY); }
+static uint32_t opt_14(Machine *m, const Op *op, uint32_t pc) { return opk_14(m, op, pc, CTX_TIMED); }
 
 /* ash ind reg (ash) */
-static uint32_t op_15(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_15(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -423,12 +451,14 @@ static uint32_t op_15(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_15(Machine *m, const Op *op, uint32_t pc) { return opk_15(m, op, pc, CTX_ANY); }
+static uint32_t opt_15(Machine *m, const Op *op, uint32_t pc) { return opk_15(m, op, pc, CTX_TIMED); }
 
 /* ash imm reg (ash) */
-static uint32_t op_16(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_16(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -443,12 +473,14 @@ static uint32_t op_16(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_16(Machine *m, const Op *op, uint32_t pc) { return opk_16(m, op, pc, CTX_ANY); }
+static uint32_t opt_16(Machine *m, const Op *op, uint32_t pc) { return opk_16(m, op, pc, CTX_TIMED); }
 
 /* cmpi reg reg (cmpi) */
-static uint32_t op_17(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_17(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -466,14 +498,16 @@ static uint32_t op_17(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_17(Machine *m, const Op *op, uint32_t pc) { return opk_17(m, op, pc, CTX_ANY); }
+static uint32_t opt_17(Machine *m, const Op *op, uint32_t pc) { return opk_17(m, op, pc, CTX_TIMED); }
 
 /* cmpi dir reg (cmpi) */
-static uint32_t op_18(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_18(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -491,14 +525,16 @@ static uint32_t op_18(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_18(Machine *m, const Op *op, uint32_t pc) { return opk_18(m, op, pc, CTX_ANY); }
+static uint32_t opt_18(Machine *m, const Op *op, uint32_t pc) { return opk_18(m, op, pc, CTX_TIMED); }
 
 /* cmpi ind reg (cmpi) */
-static uint32_t op_19(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_19(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -516,12 +552,14 @@ static uint32_t op_19(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_19(Machine *m, const Op *op, uint32_t pc) { return opk_19(m, op, pc, CTX_ANY); }
+static uint32_t opt_19(Machine *m, const Op *op, uint32_t pc) { return opk_19(m, op, pc, CTX_TIMED); }
 
 /* cmpi imm reg (cmpi) */
-static uint32_t op_20(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_20(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -539,12 +577,14 @@ static uint32_t op_20(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_20(Machine *m, const Op *op, uint32_t pc) { return opk_20(m, op, pc, CTX_ANY); }
+static uint32_t opt_20(Machine *m, const Op *op, uint32_t pc) { return opk_20(m, op, pc, CTX_TIMED); }
 
 /* ldi reg reg (ldi) */
-static uint32_t op_21(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_21(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -558,14 +598,16 @@ static uint32_t op_21(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_21(Machine *m, const Op *op, uint32_t pc) { return opk_21(m, op, pc, CTX_ANY); }
+static uint32_t opt_21(Machine *m, const Op *op, uint32_t pc) { return opk_21(m, op, pc, CTX_TIMED); }
 
 /* ldi dir reg (ldi) */
-static uint32_t op_22(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_22(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -579,14 +621,16 @@ static uint32_t op_22(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_22(Machine *m, const Op *op, uint32_t pc) { return opk_22(m, op, pc, CTX_ANY); }
+static uint32_t opt_22(Machine *m, const Op *op, uint32_t pc) { return opk_22(m, op, pc, CTX_TIMED); }
 
 /* ldi ind reg (ldi) */
-static uint32_t op_23(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_23(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -600,12 +644,14 @@ static uint32_t op_23(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_23(Machine *m, const Op *op, uint32_t pc) { return opk_23(m, op, pc, CTX_ANY); }
+static uint32_t opt_23(Machine *m, const Op *op, uint32_t pc) { return opk_23(m, op, pc, CTX_TIMED); }
 
 /* ldi imm reg (ldi) */
-static uint32_t op_24(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_24(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -619,12 +665,14 @@ static uint32_t op_24(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_24(Machine *m, const Op *op, uint32_t pc) { return opk_24(m, op, pc, CTX_ANY); }
+static uint32_t opt_24(Machine *m, const Op *op, uint32_t pc) { return opk_24(m, op, pc, CTX_TIMED); }
 
 /* lsh reg reg (lsh) */
-static uint32_t op_25(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_25(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -639,14 +687,16 @@ static uint32_t op_25(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_25(Machine *m, const Op *op, uint32_t pc) { return opk_25(m, op, pc, CTX_ANY); }
+static uint32_t opt_25(Machine *m, const Op *op, uint32_t pc) { return opk_25(m, op, pc, CTX_TIMED); }
 
 /* lsh dir reg (lsh) */
-static uint32_t op_26(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_26(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -661,14 +711,16 @@ static uint32_t op_26(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_26(Machine *m, const Op *op, uint32_t pc) { return opk_26(m, op, pc, CTX_ANY); }
+static uint32_t opt_26(Machine *m, const Op *op, uint32_t pc) { return opk_26(m, op, pc, CTX_TIMED); }
 
 /* lsh ind reg (lsh) */
-static uint32_t op_27(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_27(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -683,12 +735,14 @@ static uint32_t op_27(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_27(Machine *m, const Op *op, uint32_t pc) { return opk_27(m, op, pc, CTX_ANY); }
+static uint32_t opt_27(Machine *m, const Op *op, uint32_t pc) { return opk_27(m, op, pc, CTX_TIMED); }
 
 /* lsh imm reg (lsh) */
-static uint32_t op_28(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_28(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -703,12 +757,14 @@ static uint32_t op_28(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_28(Machine *m, const Op *op, uint32_t pc) { return opk_28(m, op, pc, CTX_ANY); }
+static uint32_t opt_28(Machine *m, const Op *op, uint32_t pc) { return opk_28(m, op, pc, CTX_TIMED); }
 
 /* mpyi reg reg (mpyi) */
-static uint32_t op_29(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_29(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -727,14 +783,16 @@ static uint32_t op_29(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_29(Machine *m, const Op *op, uint32_t pc) { return opk_29(m, op, pc, CTX_ANY); }
+static uint32_t opt_29(Machine *m, const Op *op, uint32_t pc) { return opk_29(m, op, pc, CTX_TIMED); }
 
 /* mpyi dir reg (mpyi) */
-static uint32_t op_30(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_30(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -753,14 +811,16 @@ static uint32_t op_30(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_30(Machine *m, const Op *op, uint32_t pc) { return opk_30(m, op, pc, CTX_ANY); }
+static uint32_t opt_30(Machine *m, const Op *op, uint32_t pc) { return opk_30(m, op, pc, CTX_TIMED); }
 
 /* mpyi ind reg (mpyi) */
-static uint32_t op_31(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_31(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -779,12 +839,14 @@ static uint32_t op_31(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_31(Machine *m, const Op *op, uint32_t pc) { return opk_31(m, op, pc, CTX_ANY); }
+static uint32_t opt_31(Machine *m, const Op *op, uint32_t pc) { return opk_31(m, op, pc, CTX_TIMED); }
 
 /* mpyi imm reg (mpyi) */
-static uint32_t op_32(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_32(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -803,12 +865,14 @@ static uint32_t op_32(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_32(Machine *m, const Op *op, uint32_t pc) { return opk_32(m, op, pc, CTX_ANY); }
+static uint32_t opt_32(Machine *m, const Op *op, uint32_t pc) { return opk_32(m, op, pc, CTX_TIMED); }
 
 /* negb reg reg (negb) */
-static uint32_t op_33(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_33(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -829,14 +893,16 @@ static uint32_t op_33(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_33(Machine *m, const Op *op, uint32_t pc) { return opk_33(m, op, pc, CTX_ANY); }
+static uint32_t opt_33(Machine *m, const Op *op, uint32_t pc) { return opk_33(m, op, pc, CTX_TIMED); }
 
 /* negb dir reg (negb) */
-static uint32_t op_34(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_34(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -857,14 +923,16 @@ static uint32_t op_34(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_34(Machine *m, const Op *op, uint32_t pc) { return opk_34(m, op, pc, CTX_ANY); }
+static uint32_t opt_34(Machine *m, const Op *op, uint32_t pc) { return opk_34(m, op, pc, CTX_TIMED); }
 
 /* negb ind reg (negb) */
-static uint32_t op_35(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_35(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -885,12 +953,14 @@ static uint32_t op_35(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_35(Machine *m, const Op *op, uint32_t pc) { return opk_35(m, op, pc, CTX_ANY); }
+static uint32_t opt_35(Machine *m, const Op *op, uint32_t pc) { return opk_35(m, op, pc, CTX_TIMED); }
 
 /* negb imm reg (negb) */
-static uint32_t op_36(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_36(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -911,12 +981,14 @@ static uint32_t op_36(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_36(Machine *m, const Op *op, uint32_t pc) { return opk_36(m, op, pc, CTX_ANY); }
+static uint32_t opt_36(Machine *m, const Op *op, uint32_t pc) { return opk_36(m, op, pc, CTX_TIMED); }
 
 /* negi reg reg (negi) */
-static uint32_t op_37(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_37(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -937,14 +1009,16 @@ static uint32_t op_37(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_37(Machine *m, const Op *op, uint32_t pc) { return opk_37(m, op, pc, CTX_ANY); }
+static uint32_t opt_37(Machine *m, const Op *op, uint32_t pc) { return opk_37(m, op, pc, CTX_TIMED); }
 
 /* negi dir reg (negi) */
-static uint32_t op_38(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_38(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -965,14 +1039,16 @@ static uint32_t op_38(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_38(Machine *m, const Op *op, uint32_t pc) { return opk_38(m, op, pc, CTX_ANY); }
+static uint32_t opt_38(Machine *m, const Op *op, uint32_t pc) { return opk_38(m, op, pc, CTX_TIMED); }
 
 /* negi ind reg (negi) */
-static uint32_t op_39(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_39(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -993,12 +1069,14 @@ static uint32_t op_39(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_39(Machine *m, const Op *op, uint32_t pc) { return opk_39(m, op, pc, CTX_ANY); }
+static uint32_t opt_39(Machine *m, const Op *op, uint32_t pc) { return opk_39(m, op, pc, CTX_TIMED); }
 
 /* negi imm reg (negi) */
-static uint32_t op_40(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_40(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1019,12 +1097,14 @@ static uint32_t op_40(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_40(Machine *m, const Op *op, uint32_t pc) { return opk_40(m, op, pc, CTX_ANY); }
+static uint32_t opt_40(Machine *m, const Op *op, uint32_t pc) { return opk_40(m, op, pc, CTX_TIMED); }
 
 /* subb reg reg (subb) */
-static uint32_t op_41(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_41(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1045,14 +1125,16 @@ static uint32_t op_41(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_41(Machine *m, const Op *op, uint32_t pc) { return opk_41(m, op, pc, CTX_ANY); }
+static uint32_t opt_41(Machine *m, const Op *op, uint32_t pc) { return opk_41(m, op, pc, CTX_TIMED); }
 
 /* subb dir reg (subb) */
-static uint32_t op_42(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_42(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1073,14 +1155,16 @@ static uint32_t op_42(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_42(Machine *m, const Op *op, uint32_t pc) { return opk_42(m, op, pc, CTX_ANY); }
+static uint32_t opt_42(Machine *m, const Op *op, uint32_t pc) { return opk_42(m, op, pc, CTX_TIMED); }
 
 /* subb ind reg (subb) */
-static uint32_t op_43(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_43(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1101,12 +1185,14 @@ static uint32_t op_43(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_43(Machine *m, const Op *op, uint32_t pc) { return opk_43(m, op, pc, CTX_ANY); }
+static uint32_t opt_43(Machine *m, const Op *op, uint32_t pc) { return opk_43(m, op, pc, CTX_TIMED); }
 
 /* subb imm reg (subb) */
-static uint32_t op_44(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_44(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1127,12 +1213,14 @@ static uint32_t op_44(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_44(Machine *m, const Op *op, uint32_t pc) { return opk_44(m, op, pc, CTX_ANY); }
+static uint32_t opt_44(Machine *m, const Op *op, uint32_t pc) { return opk_44(m, op, pc, CTX_TIMED); }
 
 /* subc reg reg (subc) */
-static uint32_t op_45(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_45(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x2 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y3 = ((uint32_t)R[op->o[0].reg]);
     (void)x2; (void)y3;
@@ -1142,14 +1230,16 @@ static uint32_t op_45(Machine *m, const Op *op, uint32_t pc) {
     INT_DST(op->o[1].reg, res1);
     return nxt;
 }
+static uint32_t op_45(Machine *m, const Op *op, uint32_t pc) { return opk_45(m, op, pc, CTX_ANY); }
+static uint32_t opt_45(Machine *m, const Op *op, uint32_t pc) { return opk_45(m, op, pc, CTX_TIMED); }
 
 /* subc dir reg (subc) */
-static uint32_t op_46(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_46(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x4 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y5 = m2;
     (void)x4; (void)y5;
@@ -1159,14 +1249,16 @@ static uint32_t op_46(Machine *m, const Op *op, uint32_t pc) {
     INT_DST(op->o[1].reg, res3);
     return nxt;
 }
+static uint32_t op_46(Machine *m, const Op *op, uint32_t pc) { return opk_46(m, op, pc, CTX_ANY); }
+static uint32_t opt_46(Machine *m, const Op *op, uint32_t pc) { return opk_46(m, op, pc, CTX_TIMED); }
 
 /* subc ind reg (subc) */
-static uint32_t op_47(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_47(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x4 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y5 = m2;
     (void)x4; (void)y5;
@@ -1176,12 +1268,14 @@ static uint32_t op_47(Machine *m, const Op *op, uint32_t pc) {
     INT_DST(op->o[1].reg, res3);
     return nxt;
 }
+static uint32_t op_47(Machine *m, const Op *op, uint32_t pc) { return opk_47(m, op, pc, CTX_ANY); }
+static uint32_t opt_47(Machine *m, const Op *op, uint32_t pc) { return opk_47(m, op, pc, CTX_TIMED); }
 
 /* subc imm reg (subc) */
-static uint32_t op_48(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_48(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x2 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y3 = ((uint32_t)op->o[0].val);
     (void)x2; (void)y3;
@@ -1191,12 +1285,14 @@ static uint32_t op_48(Machine *m, const Op *op, uint32_t pc) {
     INT_DST(op->o[1].reg, res1);
     return nxt;
 }
+static uint32_t op_48(Machine *m, const Op *op, uint32_t pc) { return opk_48(m, op, pc, CTX_ANY); }
+static uint32_t opt_48(Machine *m, const Op *op, uint32_t pc) { return opk_48(m, op, pc, CTX_TIMED); }
 
 /* subi reg reg (subi) */
-static uint32_t op_49(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_49(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1217,14 +1313,16 @@ static uint32_t op_49(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_49(Machine *m, const Op *op, uint32_t pc) { return opk_49(m, op, pc, CTX_ANY); }
+static uint32_t opt_49(Machine *m, const Op *op, uint32_t pc) { return opk_49(m, op, pc, CTX_TIMED); }
 
 /* subi dir reg (subi) */
-static uint32_t op_50(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_50(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1245,14 +1343,16 @@ static uint32_t op_50(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_50(Machine *m, const Op *op, uint32_t pc) { return opk_50(m, op, pc, CTX_ANY); }
+static uint32_t opt_50(Machine *m, const Op *op, uint32_t pc) { return opk_50(m, op, pc, CTX_TIMED); }
 
 /* subi ind reg (subi) */
-static uint32_t op_51(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_51(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1273,12 +1373,14 @@ static uint32_t op_51(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_51(Machine *m, const Op *op, uint32_t pc) { return opk_51(m, op, pc, CTX_ANY); }
+static uint32_t opt_51(Machine *m, const Op *op, uint32_t pc) { return opk_51(m, op, pc, CTX_TIMED); }
 
 /* subi imm reg (subi) */
-static uint32_t op_52(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_52(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1299,12 +1401,14 @@ static uint32_t op_52(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_52(Machine *m, const Op *op, uint32_t pc) { return opk_52(m, op, pc, CTX_ANY); }
+static uint32_t opt_52(Machine *m, const Op *op, uint32_t pc) { return opk_52(m, op, pc, CTX_TIMED); }
 
 /* subrb reg reg (subrb) */
-static uint32_t op_53(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_53(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
     (void)x3; (void)y4;
@@ -1325,14 +1429,16 @@ static uint32_t op_53(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_53(Machine *m, const Op *op, uint32_t pc) { return opk_53(m, op, pc, CTX_ANY); }
+static uint32_t opt_53(Machine *m, const Op *op, uint32_t pc) { return opk_53(m, op, pc, CTX_TIMED); }
 
 /* subrb dir reg (subrb) */
-static uint32_t op_54(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_54(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
     (void)x5; (void)y6;
@@ -1353,14 +1459,16 @@ static uint32_t op_54(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_54(Machine *m, const Op *op, uint32_t pc) { return opk_54(m, op, pc, CTX_ANY); }
+static uint32_t opt_54(Machine *m, const Op *op, uint32_t pc) { return opk_54(m, op, pc, CTX_TIMED); }
 
 /* subrb ind reg (subrb) */
-static uint32_t op_55(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_55(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
     (void)x5; (void)y6;
@@ -1381,12 +1489,14 @@ static uint32_t op_55(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_55(Machine *m, const Op *op, uint32_t pc) { return opk_55(m, op, pc, CTX_ANY); }
+static uint32_t opt_55(Machine *m, const Op *op, uint32_t pc) { return opk_55(m, op, pc, CTX_TIMED); }
 
 /* subrb imm reg (subrb) */
-static uint32_t op_56(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_56(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)op->o[0].val);
     uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
     (void)x3; (void)y4;
@@ -1407,12 +1517,14 @@ static uint32_t op_56(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_56(Machine *m, const Op *op, uint32_t pc) { return opk_56(m, op, pc, CTX_ANY); }
+static uint32_t opt_56(Machine *m, const Op *op, uint32_t pc) { return opk_56(m, op, pc, CTX_TIMED); }
 
 /* subri reg reg (subri) */
-static uint32_t op_57(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_57(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
     (void)x3; (void)y4;
@@ -1433,14 +1545,16 @@ static uint32_t op_57(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_57(Machine *m, const Op *op, uint32_t pc) { return opk_57(m, op, pc, CTX_ANY); }
+static uint32_t opt_57(Machine *m, const Op *op, uint32_t pc) { return opk_57(m, op, pc, CTX_TIMED); }
 
 /* subri dir reg (subri) */
-static uint32_t op_58(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_58(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
     (void)x5; (void)y6;
@@ -1461,14 +1575,16 @@ static uint32_t op_58(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_58(Machine *m, const Op *op, uint32_t pc) { return opk_58(m, op, pc, CTX_ANY); }
+static uint32_t opt_58(Machine *m, const Op *op, uint32_t pc) { return opk_58(m, op, pc, CTX_TIMED); }
 
 /* subri ind reg (subri) */
-static uint32_t op_59(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_59(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[1].reg]);
     (void)x5; (void)y6;
@@ -1489,12 +1605,14 @@ static uint32_t op_59(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_59(Machine *m, const Op *op, uint32_t pc) { return opk_59(m, op, pc, CTX_ANY); }
+static uint32_t opt_59(Machine *m, const Op *op, uint32_t pc) { return opk_59(m, op, pc, CTX_TIMED); }
 
 /* subri imm reg (subri) */
-static uint32_t op_60(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_60(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)op->o[0].val);
     uint32_t y4 = ((uint32_t)R[op->o[1].reg]);
     (void)x3; (void)y4;
@@ -1515,12 +1633,14 @@ static uint32_t op_60(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_60(Machine *m, const Op *op, uint32_t pc) { return opk_60(m, op, pc, CTX_ANY); }
+static uint32_t opt_60(Machine *m, const Op *op, uint32_t pc) { return opk_60(m, op, pc, CTX_TIMED); }
 
 /* and reg reg (and) */
-static uint32_t op_61(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_61(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1534,14 +1654,16 @@ static uint32_t op_61(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_61(Machine *m, const Op *op, uint32_t pc) { return opk_61(m, op, pc, CTX_ANY); }
+static uint32_t opt_61(Machine *m, const Op *op, uint32_t pc) { return opk_61(m, op, pc, CTX_TIMED); }
 
 /* and dir reg (and) */
-static uint32_t op_62(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_62(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1555,14 +1677,16 @@ static uint32_t op_62(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_62(Machine *m, const Op *op, uint32_t pc) { return opk_62(m, op, pc, CTX_ANY); }
+static uint32_t opt_62(Machine *m, const Op *op, uint32_t pc) { return opk_62(m, op, pc, CTX_TIMED); }
 
 /* and ind reg (and) */
-static uint32_t op_63(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_63(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1576,12 +1700,14 @@ static uint32_t op_63(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_63(Machine *m, const Op *op, uint32_t pc) { return opk_63(m, op, pc, CTX_ANY); }
+static uint32_t opt_63(Machine *m, const Op *op, uint32_t pc) { return opk_63(m, op, pc, CTX_TIMED); }
 
 /* and imm reg (and) */
-static uint32_t op_64(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_64(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1595,12 +1721,14 @@ static uint32_t op_64(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_64(Machine *m, const Op *op, uint32_t pc) { return opk_64(m, op, pc, CTX_ANY); }
+static uint32_t opt_64(Machine *m, const Op *op, uint32_t pc) { return opk_64(m, op, pc, CTX_TIMED); }
 
 /* andn reg reg (andn) */
-static uint32_t op_65(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_65(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1614,14 +1742,16 @@ static uint32_t op_65(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_65(Machine *m, const Op *op, uint32_t pc) { return opk_65(m, op, pc, CTX_ANY); }
+static uint32_t opt_65(Machine *m, const Op *op, uint32_t pc) { return opk_65(m, op, pc, CTX_TIMED); }
 
 /* andn dir reg (andn) */
-static uint32_t op_66(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_66(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1635,14 +1765,16 @@ static uint32_t op_66(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_66(Machine *m, const Op *op, uint32_t pc) { return opk_66(m, op, pc, CTX_ANY); }
+static uint32_t opt_66(Machine *m, const Op *op, uint32_t pc) { return opk_66(m, op, pc, CTX_TIMED); }
 
 /* andn ind reg (andn) */
-static uint32_t op_67(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_67(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1656,12 +1788,14 @@ static uint32_t op_67(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_67(Machine *m, const Op *op, uint32_t pc) { return opk_67(m, op, pc, CTX_ANY); }
+static uint32_t opt_67(Machine *m, const Op *op, uint32_t pc) { return opk_67(m, op, pc, CTX_TIMED); }
 
 /* andn imm reg (andn) */
-static uint32_t op_68(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_68(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1675,12 +1809,14 @@ static uint32_t op_68(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_68(Machine *m, const Op *op, uint32_t pc) { return opk_68(m, op, pc, CTX_ANY); }
+static uint32_t opt_68(Machine *m, const Op *op, uint32_t pc) { return opk_68(m, op, pc, CTX_TIMED); }
 
 /* not reg reg (not) */
-static uint32_t op_69(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_69(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1694,14 +1830,16 @@ static uint32_t op_69(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_69(Machine *m, const Op *op, uint32_t pc) { return opk_69(m, op, pc, CTX_ANY); }
+static uint32_t opt_69(Machine *m, const Op *op, uint32_t pc) { return opk_69(m, op, pc, CTX_TIMED); }
 
 /* not dir reg (not) */
-static uint32_t op_70(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_70(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1715,14 +1853,16 @@ static uint32_t op_70(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_70(Machine *m, const Op *op, uint32_t pc) { return opk_70(m, op, pc, CTX_ANY); }
+static uint32_t opt_70(Machine *m, const Op *op, uint32_t pc) { return opk_70(m, op, pc, CTX_TIMED); }
 
 /* not ind reg (not) */
-static uint32_t op_71(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_71(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1736,12 +1876,14 @@ static uint32_t op_71(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_71(Machine *m, const Op *op, uint32_t pc) { return opk_71(m, op, pc, CTX_ANY); }
+static uint32_t opt_71(Machine *m, const Op *op, uint32_t pc) { return opk_71(m, op, pc, CTX_TIMED); }
 
 /* not imm reg (not) */
-static uint32_t op_72(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_72(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = 0;
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1755,12 +1897,14 @@ static uint32_t op_72(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_72(Machine *m, const Op *op, uint32_t pc) { return opk_72(m, op, pc, CTX_ANY); }
+static uint32_t opt_72(Machine *m, const Op *op, uint32_t pc) { return opk_72(m, op, pc, CTX_TIMED); }
 
 /* or reg reg (or) */
-static uint32_t op_73(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_73(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1774,14 +1918,16 @@ static uint32_t op_73(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_73(Machine *m, const Op *op, uint32_t pc) { return opk_73(m, op, pc, CTX_ANY); }
+static uint32_t opt_73(Machine *m, const Op *op, uint32_t pc) { return opk_73(m, op, pc, CTX_TIMED); }
 
 /* or dir reg (or) */
-static uint32_t op_74(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_74(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1795,14 +1941,16 @@ static uint32_t op_74(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_74(Machine *m, const Op *op, uint32_t pc) { return opk_74(m, op, pc, CTX_ANY); }
+static uint32_t opt_74(Machine *m, const Op *op, uint32_t pc) { return opk_74(m, op, pc, CTX_TIMED); }
 
 /* or ind reg (or) */
-static uint32_t op_75(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_75(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1816,12 +1964,14 @@ static uint32_t op_75(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_75(Machine *m, const Op *op, uint32_t pc) { return opk_75(m, op, pc, CTX_ANY); }
+static uint32_t opt_75(Machine *m, const Op *op, uint32_t pc) { return opk_75(m, op, pc, CTX_TIMED); }
 
 /* or imm reg (or) */
-static uint32_t op_76(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_76(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1835,12 +1985,14 @@ static uint32_t op_76(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_76(Machine *m, const Op *op, uint32_t pc) { return opk_76(m, op, pc, CTX_ANY); }
+static uint32_t opt_76(Machine *m, const Op *op, uint32_t pc) { return opk_76(m, op, pc, CTX_TIMED); }
 
 /* tstb reg reg (tstb) */
-static uint32_t op_77(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_77(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1851,14 +2003,16 @@ static uint32_t op_77(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_77(Machine *m, const Op *op, uint32_t pc) { return opk_77(m, op, pc, CTX_ANY); }
+static uint32_t opt_77(Machine *m, const Op *op, uint32_t pc) { return opk_77(m, op, pc, CTX_TIMED); }
 
 /* tstb dir reg (tstb) */
-static uint32_t op_78(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_78(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1869,14 +2023,16 @@ static uint32_t op_78(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_78(Machine *m, const Op *op, uint32_t pc) { return opk_78(m, op, pc, CTX_ANY); }
+static uint32_t opt_78(Machine *m, const Op *op, uint32_t pc) { return opk_78(m, op, pc, CTX_TIMED); }
 
 /* tstb ind reg (tstb) */
-static uint32_t op_79(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_79(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1887,12 +2043,14 @@ static uint32_t op_79(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_79(Machine *m, const Op *op, uint32_t pc) { return opk_79(m, op, pc, CTX_ANY); }
+static uint32_t opt_79(Machine *m, const Op *op, uint32_t pc) { return opk_79(m, op, pc, CTX_TIMED); }
 
 /* tstb imm reg (tstb) */
-static uint32_t op_80(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_80(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1903,12 +2061,14 @@ static uint32_t op_80(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_80(Machine *m, const Op *op, uint32_t pc) { return opk_80(m, op, pc, CTX_ANY); }
+static uint32_t opt_80(Machine *m, const Op *op, uint32_t pc) { return opk_80(m, op, pc, CTX_TIMED); }
 
 /* xor reg reg (xor) */
-static uint32_t op_81(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_81(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -1922,14 +2082,16 @@ static uint32_t op_81(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_81(Machine *m, const Op *op, uint32_t pc) { return opk_81(m, op, pc, CTX_ANY); }
+static uint32_t opt_81(Machine *m, const Op *op, uint32_t pc) { return opk_81(m, op, pc, CTX_TIMED); }
 
 /* xor dir reg (xor) */
-static uint32_t op_82(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_82(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1943,14 +2105,16 @@ static uint32_t op_82(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_82(Machine *m, const Op *op, uint32_t pc) { return opk_82(m, op, pc, CTX_ANY); }
+static uint32_t opt_82(Machine *m, const Op *op, uint32_t pc) { return opk_82(m, op, pc, CTX_TIMED); }
 
 /* xor ind reg (xor) */
-static uint32_t op_83(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_83(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -1964,12 +2128,14 @@ static uint32_t op_83(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_83(Machine *m, const Op *op, uint32_t pc) { return opk_83(m, op, pc, CTX_ANY); }
+static uint32_t opt_83(Machine *m, const Op *op, uint32_t pc) { return opk_83(m, op, pc, CTX_TIMED); }
 
 /* xor imm reg (xor) */
-static uint32_t op_84(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_84(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)op->o[0].val);
     (void)x3; (void)y4;
@@ -1983,26 +2149,30 @@ static uint32_t op_84(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_84(Machine *m, const Op *op, uint32_t pc) { return opk_84(m, op, pc, CTX_ANY); }
+static uint32_t opt_84(Machine *m, const Op *op, uint32_t pc) { return opk_84(m, op, pc, CTX_TIMED); }
 
 /* absf reg reg (absf) */
-static uint32_t op_85(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_85(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_absf(&m->fs, R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_85(Machine *m, const Op *op, uint32_t pc) { return opk_85(m, op, pc, CTX_ANY); }
+static uint32_t opt_85(Machine *m, const Op *op, uint32_t pc) { return opk_85(m, op, pc, CTX_TIMED); }
 
 /* absf dir reg (absf) */
-static uint32_t op_86(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_86(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_absf(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2010,14 +2180,16 @@ static uint32_t op_86(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_86(Machine *m, const Op *op, uint32_t pc) { return opk_86(m, op, pc, CTX_ANY); }
+static uint32_t opt_86(Machine *m, const Op *op, uint32_t pc) { return opk_86(m, op, pc, CTX_TIMED); }
 
 /* absf ind reg (absf) */
-static uint32_t op_87(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_87(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_absf(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2025,38 +2197,44 @@ static uint32_t op_87(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_87(Machine *m, const Op *op, uint32_t pc) { return opk_87(m, op, pc, CTX_ANY); }
+static uint32_t opt_87(Machine *m, const Op *op, uint32_t pc) { return opk_87(m, op, pc, CTX_TIMED); }
 
 /* absf imm reg (absf) */
-static uint32_t op_88(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_88(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_absf(&m->fs, ((uint64_t)op->o[0].fval));
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_88(Machine *m, const Op *op, uint32_t pc) { return opk_88(m, op, pc, CTX_ANY); }
+static uint32_t opt_88(Machine *m, const Op *op, uint32_t pc) { return opk_88(m, op, pc, CTX_TIMED); }
 
 /* addf reg reg (addf) */
-static uint32_t op_89(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_89(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_89(Machine *m, const Op *op, uint32_t pc) { return opk_89(m, op, pc, CTX_ANY); }
+static uint32_t opt_89(Machine *m, const Op *op, uint32_t pc) { return opk_89(m, op, pc, CTX_TIMED); }
 
 /* addf dir reg (addf) */
-static uint32_t op_90(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_90(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2064,14 +2242,16 @@ static uint32_t op_90(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_90(Machine *m, const Op *op, uint32_t pc) { return opk_90(m, op, pc, CTX_ANY); }
+static uint32_t opt_90(Machine *m, const Op *op, uint32_t pc) { return opk_90(m, op, pc, CTX_TIMED); }
 
 /* addf ind reg (addf) */
-static uint32_t op_91(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_91(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2079,70 +2259,82 @@ static uint32_t op_91(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_91(Machine *m, const Op *op, uint32_t pc) { return opk_91(m, op, pc, CTX_ANY); }
+static uint32_t opt_91(Machine *m, const Op *op, uint32_t pc) { return opk_91(m, op, pc, CTX_TIMED); }
 
 /* addf imm reg (addf) */
-static uint32_t op_92(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_92(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_92(Machine *m, const Op *op, uint32_t pc) { return opk_92(m, op, pc, CTX_ANY); }
+static uint32_t opt_92(Machine *m, const Op *op, uint32_t pc) { return opk_92(m, op, pc, CTX_TIMED); }
 
 /* cmpf reg reg (cmpf) */
-static uint32_t op_93(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_93(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_93(Machine *m, const Op *op, uint32_t pc) { return opk_93(m, op, pc, CTX_ANY); }
+static uint32_t opt_93(Machine *m, const Op *op, uint32_t pc) { return opk_93(m, op, pc, CTX_TIMED); }
 
 /* cmpf dir reg (cmpf) */
-static uint32_t op_94(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_94(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_94(Machine *m, const Op *op, uint32_t pc) { return opk_94(m, op, pc, CTX_ANY); }
+static uint32_t opt_94(Machine *m, const Op *op, uint32_t pc) { return opk_94(m, op, pc, CTX_TIMED); }
 
 /* cmpf ind reg (cmpf) */
-static uint32_t op_95(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_95(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_95(Machine *m, const Op *op, uint32_t pc) { return opk_95(m, op, pc, CTX_ANY); }
+static uint32_t opt_95(Machine *m, const Op *op, uint32_t pc) { return opk_95(m, op, pc, CTX_TIMED); }
 
 /* cmpf imm reg (cmpf) */
-static uint32_t op_96(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_96(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_96(Machine *m, const Op *op, uint32_t pc) { return opk_96(m, op, pc, CTX_ANY); }
+static uint32_t opt_96(Machine *m, const Op *op, uint32_t pc) { return opk_96(m, op, pc, CTX_TIMED); }
 
 /* fix reg reg (fix) */
-static uint32_t op_97(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_97(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr = fp_fix(R[op->o[0].reg]);
     INT_DST(op->o[1].reg, (uint32_t)fr.v);
     if (op->o[1].reg < 8) {
@@ -2150,14 +2342,16 @@ static uint32_t op_97(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_97(Machine *m, const Op *op, uint32_t pc) { return opk_97(m, op, pc, CTX_ANY); }
+static uint32_t opt_97(Machine *m, const Op *op, uint32_t pc) { return opk_97(m, op, pc, CTX_TIMED); }
 
 /* fix dir reg (fix) */
-static uint32_t op_98(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_98(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr = fp_fix(f3);
     INT_DST(op->o[1].reg, (uint32_t)fr.v);
@@ -2166,14 +2360,16 @@ static uint32_t op_98(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_98(Machine *m, const Op *op, uint32_t pc) { return opk_98(m, op, pc, CTX_ANY); }
+static uint32_t opt_98(Machine *m, const Op *op, uint32_t pc) { return opk_98(m, op, pc, CTX_TIMED); }
 
 /* fix ind reg (fix) */
-static uint32_t op_99(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_99(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr = fp_fix(f3);
     INT_DST(op->o[1].reg, (uint32_t)fr.v);
@@ -2182,12 +2378,14 @@ static uint32_t op_99(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_99(Machine *m, const Op *op, uint32_t pc) { return opk_99(m, op, pc, CTX_ANY); }
+static uint32_t opt_99(Machine *m, const Op *op, uint32_t pc) { return opk_99(m, op, pc, CTX_TIMED); }
 
 /* fix imm reg (fix) */
-static uint32_t op_100(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_100(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr = fp_fix(((uint64_t)op->o[0].fval));
     INT_DST(op->o[1].reg, (uint32_t)fr.v);
     if (op->o[1].reg < 8) {
@@ -2195,116 +2393,136 @@ static uint32_t op_100(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_100(Machine *m, const Op *op, uint32_t pc) { return opk_100(m, op, pc, CTX_ANY); }
+static uint32_t opt_100(Machine *m, const Op *op, uint32_t pc) { return opk_100(m, op, pc, CTX_TIMED); }
 
 /* float reg reg (float) */
-static uint32_t op_101(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_101(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr = fp_float(((uint32_t)R[op->o[0].reg]));
     R[op->o[1].reg] = fr.v;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
     return nxt;
 }
+static uint32_t op_101(Machine *m, const Op *op, uint32_t pc) { return opk_101(m, op, pc, CTX_ANY); }
+static uint32_t opt_101(Machine *m, const Op *op, uint32_t pc) { return opk_101(m, op, pc, CTX_TIMED); }
 
 /* float dir reg (float) */
-static uint32_t op_102(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_102(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     fres fr = fp_float(m2);
     R[op->o[1].reg] = fr.v;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
     return nxt;
 }
+static uint32_t op_102(Machine *m, const Op *op, uint32_t pc) { return opk_102(m, op, pc, CTX_ANY); }
+static uint32_t opt_102(Machine *m, const Op *op, uint32_t pc) { return opk_102(m, op, pc, CTX_TIMED); }
 
 /* float ind reg (float) */
-static uint32_t op_103(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_103(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     fres fr = fp_float(m2);
     R[op->o[1].reg] = fr.v;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
     return nxt;
 }
+static uint32_t op_103(Machine *m, const Op *op, uint32_t pc) { return opk_103(m, op, pc, CTX_ANY); }
+static uint32_t opt_103(Machine *m, const Op *op, uint32_t pc) { return opk_103(m, op, pc, CTX_TIMED); }
 
 /* float imm reg (float) */
-static uint32_t op_104(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_104(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr = fp_float(((uint32_t)op->o[0].val));
     R[op->o[1].reg] = fr.v;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
     return nxt;
 }
+static uint32_t op_104(Machine *m, const Op *op, uint32_t pc) { return opk_104(m, op, pc, CTX_ANY); }
+static uint32_t opt_104(Machine *m, const Op *op, uint32_t pc) { return opk_104(m, op, pc, CTX_TIMED); }
 
 /* lde reg reg (lde) */
-static uint32_t op_105(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_105(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     R[op->o[1].reg] = fp_lde(R[op->o[1].reg], R[op->o[0].reg]);
     return nxt;
 }
+static uint32_t op_105(Machine *m, const Op *op, uint32_t pc) { return opk_105(m, op, pc, CTX_ANY); }
+static uint32_t opt_105(Machine *m, const Op *op, uint32_t pc) { return opk_105(m, op, pc, CTX_TIMED); }
 
 /* lde dir reg (lde) */
-static uint32_t op_106(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_106(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     R[op->o[1].reg] = fp_lde(R[op->o[1].reg], f3);
     return nxt;
 }
+static uint32_t op_106(Machine *m, const Op *op, uint32_t pc) { return opk_106(m, op, pc, CTX_ANY); }
+static uint32_t opt_106(Machine *m, const Op *op, uint32_t pc) { return opk_106(m, op, pc, CTX_TIMED); }
 
 /* lde ind reg (lde) */
-static uint32_t op_107(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_107(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     R[op->o[1].reg] = fp_lde(R[op->o[1].reg], f3);
     return nxt;
 }
+static uint32_t op_107(Machine *m, const Op *op, uint32_t pc) { return opk_107(m, op, pc, CTX_ANY); }
+static uint32_t opt_107(Machine *m, const Op *op, uint32_t pc) { return opk_107(m, op, pc, CTX_TIMED); }
 
 /* lde imm reg (lde) */
-static uint32_t op_108(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_108(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     R[op->o[1].reg] = fp_lde(R[op->o[1].reg], ((uint64_t)op->o[0].fval));
     return nxt;
 }
+static uint32_t op_108(Machine *m, const Op *op, uint32_t pc) { return opk_108(m, op, pc, CTX_ANY); }
+static uint32_t opt_108(Machine *m, const Op *op, uint32_t pc) { return opk_108(m, op, pc, CTX_TIMED); }
 
 /* ldf reg reg (ldf) */
-static uint32_t op_109(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_109(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3; fr3.v = R[op->o[0].reg]; fr3.f = ldf_flags(fr3.v);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_109(Machine *m, const Op *op, uint32_t pc) { return opk_109(m, op, pc, CTX_ANY); }
+static uint32_t opt_109(Machine *m, const Op *op, uint32_t pc) { return opk_109(m, op, pc, CTX_TIMED); }
 
 /* ldf dir reg (ldf) */
-static uint32_t op_110(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_110(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2312,14 +2530,16 @@ static uint32_t op_110(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_110(Machine *m, const Op *op, uint32_t pc) { return opk_110(m, op, pc, CTX_ANY); }
+static uint32_t opt_110(Machine *m, const Op *op, uint32_t pc) { return opk_110(m, op, pc, CTX_TIMED); }
 
 /* ldf ind reg (ldf) */
-static uint32_t op_111(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_111(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2327,80 +2547,94 @@ static uint32_t op_111(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_111(Machine *m, const Op *op, uint32_t pc) { return opk_111(m, op, pc, CTX_ANY); }
+static uint32_t opt_111(Machine *m, const Op *op, uint32_t pc) { return opk_111(m, op, pc, CTX_TIMED); }
 
 /* ldf imm reg (ldf) */
-static uint32_t op_112(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_112(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3; fr3.v = ((uint64_t)op->o[0].fval); fr3.f = ldf_flags(fr3.v);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_112(Machine *m, const Op *op, uint32_t pc) { return opk_112(m, op, pc, CTX_ANY); }
+static uint32_t opt_112(Machine *m, const Op *op, uint32_t pc) { return opk_112(m, op, pc, CTX_TIMED); }
 
 /* ldm reg reg (ldm) */
-static uint32_t op_113(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_113(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], R[op->o[0].reg]);
     return nxt;
 }
+static uint32_t op_113(Machine *m, const Op *op, uint32_t pc) { return opk_113(m, op, pc, CTX_ANY); }
+static uint32_t opt_113(Machine *m, const Op *op, uint32_t pc) { return opk_113(m, op, pc, CTX_TIMED); }
 
 /* ldm dir reg (ldm) */
-static uint32_t op_114(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_114(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], f3);
     return nxt;
 }
+static uint32_t op_114(Machine *m, const Op *op, uint32_t pc) { return opk_114(m, op, pc, CTX_ANY); }
+static uint32_t opt_114(Machine *m, const Op *op, uint32_t pc) { return opk_114(m, op, pc, CTX_TIMED); }
 
 /* ldm ind reg (ldm) */
-static uint32_t op_115(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_115(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], f3);
     return nxt;
 }
+static uint32_t op_115(Machine *m, const Op *op, uint32_t pc) { return opk_115(m, op, pc, CTX_ANY); }
+static uint32_t opt_115(Machine *m, const Op *op, uint32_t pc) { return opk_115(m, op, pc, CTX_TIMED); }
 
 /* ldm imm reg (ldm) */
-static uint32_t op_116(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_116(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     R[op->o[1].reg] = fp_ldm(R[op->o[1].reg], ((uint64_t)op->o[0].fval));
     return nxt;
 }
+static uint32_t op_116(Machine *m, const Op *op, uint32_t pc) { return opk_116(m, op, pc, CTX_ANY); }
+static uint32_t opt_116(Machine *m, const Op *op, uint32_t pc) { return opk_116(m, op, pc, CTX_TIMED); }
 
 /* mpyf reg reg (mpyf) */
-static uint32_t op_117(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_117(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_117(Machine *m, const Op *op, uint32_t pc) { return opk_117(m, op, pc, CTX_ANY); }
+static uint32_t opt_117(Machine *m, const Op *op, uint32_t pc) { return opk_117(m, op, pc, CTX_TIMED); }
 
 /* mpyf dir reg (mpyf) */
-static uint32_t op_118(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_118(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2408,14 +2642,16 @@ static uint32_t op_118(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_118(Machine *m, const Op *op, uint32_t pc) { return opk_118(m, op, pc, CTX_ANY); }
+static uint32_t opt_118(Machine *m, const Op *op, uint32_t pc) { return opk_118(m, op, pc, CTX_TIMED); }
 
 /* mpyf ind reg (mpyf) */
-static uint32_t op_119(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_119(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2423,38 +2659,44 @@ static uint32_t op_119(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_119(Machine *m, const Op *op, uint32_t pc) { return opk_119(m, op, pc, CTX_ANY); }
+static uint32_t opt_119(Machine *m, const Op *op, uint32_t pc) { return opk_119(m, op, pc, CTX_TIMED); }
 
 /* mpyf imm reg (mpyf) */
-static uint32_t op_120(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_120(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_120(Machine *m, const Op *op, uint32_t pc) { return opk_120(m, op, pc, CTX_ANY); }
+static uint32_t opt_120(Machine *m, const Op *op, uint32_t pc) { return opk_120(m, op, pc, CTX_TIMED); }
 
 /* negf reg reg (negf) */
-static uint32_t op_121(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_121(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_negf(&m->fs, R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_121(Machine *m, const Op *op, uint32_t pc) { return opk_121(m, op, pc, CTX_ANY); }
+static uint32_t opt_121(Machine *m, const Op *op, uint32_t pc) { return opk_121(m, op, pc, CTX_TIMED); }
 
 /* negf dir reg (negf) */
-static uint32_t op_122(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_122(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_negf(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2462,14 +2704,16 @@ static uint32_t op_122(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_122(Machine *m, const Op *op, uint32_t pc) { return opk_122(m, op, pc, CTX_ANY); }
+static uint32_t opt_122(Machine *m, const Op *op, uint32_t pc) { return opk_122(m, op, pc, CTX_TIMED); }
 
 /* negf ind reg (negf) */
-static uint32_t op_123(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_123(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_negf(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2477,38 +2721,44 @@ static uint32_t op_123(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_123(Machine *m, const Op *op, uint32_t pc) { return opk_123(m, op, pc, CTX_ANY); }
+static uint32_t opt_123(Machine *m, const Op *op, uint32_t pc) { return opk_123(m, op, pc, CTX_TIMED); }
 
 /* negf imm reg (negf) */
-static uint32_t op_124(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_124(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_negf(&m->fs, ((uint64_t)op->o[0].fval));
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_124(Machine *m, const Op *op, uint32_t pc) { return opk_124(m, op, pc, CTX_ANY); }
+static uint32_t opt_124(Machine *m, const Op *op, uint32_t pc) { return opk_124(m, op, pc, CTX_TIMED); }
 
 /* norm reg reg (norm) */
-static uint32_t op_125(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_125(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_norm(&m->fs, R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_125(Machine *m, const Op *op, uint32_t pc) { return opk_125(m, op, pc, CTX_ANY); }
+static uint32_t opt_125(Machine *m, const Op *op, uint32_t pc) { return opk_125(m, op, pc, CTX_TIMED); }
 
 /* norm dir reg (norm) */
-static uint32_t op_126(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_126(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_norm(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2516,14 +2766,16 @@ static uint32_t op_126(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_126(Machine *m, const Op *op, uint32_t pc) { return opk_126(m, op, pc, CTX_ANY); }
+static uint32_t opt_126(Machine *m, const Op *op, uint32_t pc) { return opk_126(m, op, pc, CTX_TIMED); }
 
 /* norm ind reg (norm) */
-static uint32_t op_127(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_127(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_norm(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2531,38 +2783,44 @@ static uint32_t op_127(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_127(Machine *m, const Op *op, uint32_t pc) { return opk_127(m, op, pc, CTX_ANY); }
+static uint32_t opt_127(Machine *m, const Op *op, uint32_t pc) { return opk_127(m, op, pc, CTX_TIMED); }
 
 /* norm imm reg (norm) */
-static uint32_t op_128(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_128(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_norm(&m->fs, ((uint64_t)op->o[0].fval));
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_128(Machine *m, const Op *op, uint32_t pc) { return opk_128(m, op, pc, CTX_ANY); }
+static uint32_t opt_128(Machine *m, const Op *op, uint32_t pc) { return opk_128(m, op, pc, CTX_TIMED); }
 
 /* rnd reg reg (rnd) */
-static uint32_t op_129(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_129(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_rnd(&m->fs, R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf2 & 0x1a) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_129(Machine *m, const Op *op, uint32_t pc) { return opk_129(m, op, pc, CTX_ANY); }
+static uint32_t opt_129(Machine *m, const Op *op, uint32_t pc) { return opk_129(m, op, pc, CTX_TIMED); }
 
 /* rnd dir reg (rnd) */
-static uint32_t op_130(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_130(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_rnd(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2570,14 +2828,16 @@ static uint32_t op_130(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf5 & 0x1a) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_130(Machine *m, const Op *op, uint32_t pc) { return opk_130(m, op, pc, CTX_ANY); }
+static uint32_t opt_130(Machine *m, const Op *op, uint32_t pc) { return opk_130(m, op, pc, CTX_TIMED); }
 
 /* rnd ind reg (rnd) */
-static uint32_t op_131(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_131(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_rnd(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2585,38 +2845,44 @@ static uint32_t op_131(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf5 & 0x1a) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_131(Machine *m, const Op *op, uint32_t pc) { return opk_131(m, op, pc, CTX_ANY); }
+static uint32_t opt_131(Machine *m, const Op *op, uint32_t pc) { return opk_131(m, op, pc, CTX_TIMED); }
 
 /* rnd imm reg (rnd) */
-static uint32_t op_132(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_132(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_rnd(&m->fs, ((uint64_t)op->o[0].fval));
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe5ULL) | (uint64_t)(nf2 & 0x1a) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_132(Machine *m, const Op *op, uint32_t pc) { return opk_132(m, op, pc, CTX_ANY); }
+static uint32_t opt_132(Machine *m, const Op *op, uint32_t pc) { return opk_132(m, op, pc, CTX_TIMED); }
 
 /* subf reg reg (subf) */
-static uint32_t op_133(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_133(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_133(Machine *m, const Op *op, uint32_t pc) { return opk_133(m, op, pc, CTX_ANY); }
+static uint32_t opt_133(Machine *m, const Op *op, uint32_t pc) { return opk_133(m, op, pc, CTX_TIMED); }
 
 /* subf dir reg (subf) */
-static uint32_t op_134(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_134(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2624,14 +2890,16 @@ static uint32_t op_134(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_134(Machine *m, const Op *op, uint32_t pc) { return opk_134(m, op, pc, CTX_ANY); }
+static uint32_t opt_134(Machine *m, const Op *op, uint32_t pc) { return opk_134(m, op, pc, CTX_TIMED); }
 
 /* subf ind reg (subf) */
-static uint32_t op_135(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_135(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2639,38 +2907,44 @@ static uint32_t op_135(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_135(Machine *m, const Op *op, uint32_t pc) { return opk_135(m, op, pc, CTX_ANY); }
+static uint32_t opt_135(Machine *m, const Op *op, uint32_t pc) { return opk_135(m, op, pc, CTX_TIMED); }
 
 /* subf imm reg (subf) */
-static uint32_t op_136(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_136(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], ((uint64_t)op->o[0].fval));
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_136(Machine *m, const Op *op, uint32_t pc) { return opk_136(m, op, pc, CTX_ANY); }
+static uint32_t opt_136(Machine *m, const Op *op, uint32_t pc) { return opk_136(m, op, pc, CTX_TIMED); }
 
 /* subrf reg reg (subrf) */
-static uint32_t op_137(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_137(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_subf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_137(Machine *m, const Op *op, uint32_t pc) { return opk_137(m, op, pc, CTX_ANY); }
+static uint32_t opt_137(Machine *m, const Op *op, uint32_t pc) { return opk_137(m, op, pc, CTX_TIMED); }
 
 /* subrf dir reg (subrf) */
-static uint32_t op_138(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_138(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_subf(&m->fs, f3, R[op->o[1].reg]);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2678,14 +2952,16 @@ static uint32_t op_138(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_138(Machine *m, const Op *op, uint32_t pc) { return opk_138(m, op, pc, CTX_ANY); }
+static uint32_t opt_138(Machine *m, const Op *op, uint32_t pc) { return opk_138(m, op, pc, CTX_TIMED); }
 
 /* subrf ind reg (subrf) */
-static uint32_t op_139(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_139(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_subf(&m->fs, f3, R[op->o[1].reg]);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2693,26 +2969,30 @@ static uint32_t op_139(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_139(Machine *m, const Op *op, uint32_t pc) { return opk_139(m, op, pc, CTX_ANY); }
+static uint32_t opt_139(Machine *m, const Op *op, uint32_t pc) { return opk_139(m, op, pc, CTX_TIMED); }
 
 /* subrf imm reg (subrf) */
-static uint32_t op_140(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_140(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_subf(&m->fs, ((uint64_t)op->o[0].fval), R[op->o[1].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[1].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_140(Machine *m, const Op *op, uint32_t pc) { return opk_140(m, op, pc, CTX_ANY); }
+static uint32_t opt_140(Machine *m, const Op *op, uint32_t pc) { return opk_140(m, op, pc, CTX_TIMED); }
 
 /* ldfi dir reg (ldfi) */
-static uint32_t op_141(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_141(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2721,14 +3001,16 @@ static uint32_t op_141(Machine *m, const Op *op, uint32_t pc) {
     interlock(m, 0);
     return nxt;
 }
+static uint32_t op_141(Machine *m, const Op *op, uint32_t pc) { return opk_141(m, op, pc, CTX_ANY); }
+static uint32_t opt_141(Machine *m, const Op *op, uint32_t pc) { return opk_141(m, op, pc, CTX_TIMED); }
 
 /* ldfi ind reg (ldfi) */
-static uint32_t op_142(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_142(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -2737,14 +3019,16 @@ static uint32_t op_142(Machine *m, const Op *op, uint32_t pc) {
     interlock(m, 0);
     return nxt;
 }
+static uint32_t op_142(Machine *m, const Op *op, uint32_t pc) { return opk_142(m, op, pc, CTX_ANY); }
+static uint32_t opt_142(Machine *m, const Op *op, uint32_t pc) { return opk_142(m, op, pc, CTX_TIMED); }
 
 /* ldii dir reg (ldii) */
-static uint32_t op_143(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_143(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -2758,14 +3042,16 @@ static uint32_t op_143(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_143(Machine *m, const Op *op, uint32_t pc) { return opk_143(m, op, pc, CTX_ANY); }
+static uint32_t opt_143(Machine *m, const Op *op, uint32_t pc) { return opk_143(m, op, pc, CTX_TIMED); }
 
 /* ldii ind reg (ldii) */
-static uint32_t op_144(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_144(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -2779,130 +3065,152 @@ static uint32_t op_144(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_144(Machine *m, const Op *op, uint32_t pc) { return opk_144(m, op, pc, CTX_ANY); }
+static uint32_t opt_144(Machine *m, const Op *op, uint32_t pc) { return opk_144(m, op, pc, CTX_TIMED); }
 
 /* stf reg dir (stf) */
-static uint32_t op_145(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_145(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ext_to_single(R[op->o[0].reg]);
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-    WR(a1, sv);
+    WRK(a1, sv);
     return nxt;
 }
+static uint32_t op_145(Machine *m, const Op *op, uint32_t pc) { return opk_145(m, op, pc, CTX_ANY); }
+static uint32_t opt_145(Machine *m, const Op *op, uint32_t pc) { return opk_145(m, op, pc, CTX_TIMED); }
 
 /* stf reg ind (stf) */
-static uint32_t op_146(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_146(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ext_to_single(R[op->o[0].reg]);
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    WR(a1, sv);
+    WRK(a1, sv);
     return nxt;
 }
+static uint32_t op_146(Machine *m, const Op *op, uint32_t pc) { return opk_146(m, op, pc, CTX_ANY); }
+static uint32_t opt_146(Machine *m, const Op *op, uint32_t pc) { return opk_146(m, op, pc, CTX_TIMED); }
 
 /* stfi reg dir (stfi) */
-static uint32_t op_147(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_147(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ext_to_single(R[op->o[0].reg]);
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-    WR(a1, sv);
+    WRK(a1, sv);
     interlock(m, 1);
     return nxt;
 }
+static uint32_t op_147(Machine *m, const Op *op, uint32_t pc) { return opk_147(m, op, pc, CTX_ANY); }
+static uint32_t opt_147(Machine *m, const Op *op, uint32_t pc) { return opk_147(m, op, pc, CTX_TIMED); }
 
 /* stfi reg ind (stfi) */
-static uint32_t op_148(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_148(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ext_to_single(R[op->o[0].reg]);
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    WR(a1, sv);
+    WRK(a1, sv);
     interlock(m, 1);
     return nxt;
 }
+static uint32_t op_148(Machine *m, const Op *op, uint32_t pc) { return opk_148(m, op, pc, CTX_ANY); }
+static uint32_t opt_148(Machine *m, const Op *op, uint32_t pc) { return opk_148(m, op, pc, CTX_TIMED); }
 
 /* sti reg dir (sti) */
-static uint32_t op_149(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_149(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ((uint32_t)R[op->o[0].reg]);
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-    WR(a1, sv);
+    WRK(a1, sv);
     return nxt;
 }
+static uint32_t op_149(Machine *m, const Op *op, uint32_t pc) { return opk_149(m, op, pc, CTX_ANY); }
+static uint32_t opt_149(Machine *m, const Op *op, uint32_t pc) { return opk_149(m, op, pc, CTX_TIMED); }
 
 /* sti reg ind (sti) */
-static uint32_t op_150(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_150(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ((uint32_t)R[op->o[0].reg]);
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    WR(a1, sv);
+    WRK(a1, sv);
     return nxt;
 }
+static uint32_t op_150(Machine *m, const Op *op, uint32_t pc) { return opk_150(m, op, pc, CTX_ANY); }
+static uint32_t opt_150(Machine *m, const Op *op, uint32_t pc) { return opk_150(m, op, pc, CTX_TIMED); }
 
 /* stii reg dir (stii) */
-static uint32_t op_151(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_151(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ((uint32_t)R[op->o[0].reg]);
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
-    WR(a1, sv);
+    WRK(a1, sv);
     interlock(m, 1);
     return nxt;
 }
+static uint32_t op_151(Machine *m, const Op *op, uint32_t pc) { return opk_151(m, op, pc, CTX_ANY); }
+static uint32_t opt_151(Machine *m, const Op *op, uint32_t pc) { return opk_151(m, op, pc, CTX_TIMED); }
 
 /* stii reg ind (stii) */
-static uint32_t op_152(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_152(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ((uint32_t)R[op->o[0].reg]);
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    WR(a1, sv);
+    WRK(a1, sv);
     interlock(m, 1);
     return nxt;
 }
+static uint32_t op_152(Machine *m, const Op *op, uint32_t pc) { return opk_152(m, op, pc, CTX_ANY); }
+static uint32_t opt_152(Machine *m, const Op *op, uint32_t pc) { return opk_152(m, op, pc, CTX_TIMED); }
 
 /* push reg (push) */
-static uint32_t op_153(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_153(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ((uint32_t)R[op->o[0].reg]);
     R[20] = (R[20] + 1) & 0xFFFFFFFFu;
     uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-    WR(a, sv);
+    WRK(a, sv);
     return nxt;
 }
+static uint32_t op_153(Machine *m, const Op *op, uint32_t pc) { return opk_153(m, op, pc, CTX_ANY); }
+static uint32_t opt_153(Machine *m, const Op *op, uint32_t pc) { return opk_153(m, op, pc, CTX_TIMED); }
 
 /* pushf reg (pushf) */
-static uint32_t op_154(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_154(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t sv = ext_to_single(R[op->o[0].reg]);
     R[20] = (R[20] + 1) & 0xFFFFFFFFu;
     uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-    WR(a, sv);
+    WRK(a, sv);
     return nxt;
 }
+static uint32_t op_154(Machine *m, const Op *op, uint32_t pc) { return opk_154(m, op, pc, CTX_ANY); }
+static uint32_t opt_154(Machine *m, const Op *op, uint32_t pc) { return opk_154(m, op, pc, CTX_TIMED); }
 
 /* pop reg (pop) */
-static uint32_t op_155(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_155(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-    uint32_t m1 = RD(a);
+    uint32_t m1 = RDK(a);
     R[20] = (R[20] - 1) & 0xFFFFFFFFu;
     INT_DST(op->o[0].reg, m1);
     if (op->o[0].reg < 8) {
@@ -2911,26 +3219,30 @@ static uint32_t op_155(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_155(Machine *m, const Op *op, uint32_t pc) { return opk_155(m, op, pc, CTX_ANY); }
+static uint32_t opt_155(Machine *m, const Op *op, uint32_t pc) { return opk_155(m, op, pc, CTX_TIMED); }
 
 /* popf reg (popf) */
-static uint32_t op_156(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_156(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-    uint32_t m1 = RD(a);
+    uint32_t m1 = RDK(a);
     R[20] = (R[20] - 1) & 0xFFFFFFFFu;
     R[op->o[0].reg] = single_to_ext(m1);
     uint32_t nf = ldf_flags(R[op->o[0].reg]);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_156(Machine *m, const Op *op, uint32_t pc) { return opk_156(m, op, pc, CTX_ANY); }
+static uint32_t opt_156(Machine *m, const Op *op, uint32_t pc) { return opk_156(m, op, pc, CTX_TIMED); }
 
 /* rol reg (rol) */
-static uint32_t op_157(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_157(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y4 = 0;
     (void)x3; (void)y4;
@@ -2944,12 +3256,14 @@ static uint32_t op_157(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_157(Machine *m, const Op *op, uint32_t pc) { return opk_157(m, op, pc, CTX_ANY); }
+static uint32_t opt_157(Machine *m, const Op *op, uint32_t pc) { return opk_157(m, op, pc, CTX_TIMED); }
 
 /* rolc reg (rolc) */
-static uint32_t op_158(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_158(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y4 = 0;
     (void)x3; (void)y4;
@@ -2963,12 +3277,14 @@ static uint32_t op_158(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_158(Machine *m, const Op *op, uint32_t pc) { return opk_158(m, op, pc, CTX_ANY); }
+static uint32_t opt_158(Machine *m, const Op *op, uint32_t pc) { return opk_158(m, op, pc, CTX_TIMED); }
 
 /* ror reg (ror) */
-static uint32_t op_159(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_159(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y4 = 0;
     (void)x3; (void)y4;
@@ -2982,12 +3298,14 @@ static uint32_t op_159(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_159(Machine *m, const Op *op, uint32_t pc) { return opk_159(m, op, pc, CTX_ANY); }
+static uint32_t opt_159(Machine *m, const Op *op, uint32_t pc) { return opk_159(m, op, pc, CTX_TIMED); }
 
 /* rorc reg (rorc) */
-static uint32_t op_160(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_160(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y4 = 0;
     (void)x3; (void)y4;
@@ -3001,143 +3319,173 @@ static uint32_t op_160(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_160(Machine *m, const Op *op, uint32_t pc) { return opk_160(m, op, pc, CTX_ANY); }
+static uint32_t opt_160(Machine *m, const Op *op, uint32_t pc) { return opk_160(m, op, pc, CTX_TIMED); }
 
 /* rpts reg (rpts) */
-static uint32_t op_161(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_161(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     rpts_start(m, ((uint32_t)R[op->o[0].reg]), nxt);
     return nxt;
 }
+static uint32_t op_161(Machine *m, const Op *op, uint32_t pc) { return opk_161(m, op, pc, CTX_ANY); }
+static uint32_t opt_161(Machine *m, const Op *op, uint32_t pc) { return opk_161(m, op, pc, CTX_TIMED); }
 
 /* rpts dir (rpts) */
-static uint32_t op_162(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_162(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     rpts_start(m, m2, nxt);
     return nxt;
 }
+static uint32_t op_162(Machine *m, const Op *op, uint32_t pc) { return opk_162(m, op, pc, CTX_ANY); }
+static uint32_t opt_162(Machine *m, const Op *op, uint32_t pc) { return opk_162(m, op, pc, CTX_TIMED); }
 
 /* rpts ind (rpts) */
-static uint32_t op_163(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_163(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     rpts_start(m, m2, nxt);
     return nxt;
 }
+static uint32_t op_163(Machine *m, const Op *op, uint32_t pc) { return opk_163(m, op, pc, CTX_ANY); }
+static uint32_t opt_163(Machine *m, const Op *op, uint32_t pc) { return opk_163(m, op, pc, CTX_TIMED); }
 
 /* rpts imm (rpts) */
-static uint32_t op_164(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_164(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     rpts_start(m, ((uint32_t)op->o[0].val), nxt);
     return nxt;
 }
+static uint32_t op_164(Machine *m, const Op *op, uint32_t pc) { return opk_164(m, op, pc, CTX_ANY); }
+static uint32_t opt_164(Machine *m, const Op *op, uint32_t pc) { return opk_164(m, op, pc, CTX_TIMED); }
 
 /* nop reg (nop) */
-static uint32_t op_165(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_165(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     return nxt;
 }
+static uint32_t op_165(Machine *m, const Op *op, uint32_t pc) { return opk_165(m, op, pc, CTX_ANY); }
+static uint32_t opt_165(Machine *m, const Op *op, uint32_t pc) { return opk_165(m, op, pc, CTX_TIMED); }
 
 /* nop ind (nop) */
-static uint32_t op_166(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_166(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
     (void)a1;
     return nxt;
 }
+static uint32_t op_166(Machine *m, const Op *op, uint32_t pc) { return opk_166(m, op, pc, CTX_ANY); }
+static uint32_t opt_166(Machine *m, const Op *op, uint32_t pc) { return opk_166(m, op, pc, CTX_TIMED); }
 
 /* iack dir (iack) */
-static uint32_t op_167(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_167(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     (void)m2;
     return nxt;
 }
+static uint32_t op_167(Machine *m, const Op *op, uint32_t pc) { return opk_167(m, op, pc, CTX_ANY); }
+static uint32_t opt_167(Machine *m, const Op *op, uint32_t pc) { return opk_167(m, op, pc, CTX_TIMED); }
 
 /* iack ind (iack) */
-static uint32_t op_168(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_168(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     (void)m2;
     return nxt;
 }
+static uint32_t op_168(Machine *m, const Op *op, uint32_t pc) { return opk_168(m, op, pc, CTX_ANY); }
+static uint32_t opt_168(Machine *m, const Op *op, uint32_t pc) { return opk_168(m, op, pc, CTX_TIMED); }
 
 /* idle  (idle) */
-static uint32_t op_169(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_169(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     return idle(m, nxt, 0);
 }
+static uint32_t op_169(Machine *m, const Op *op, uint32_t pc) { return opk_169(m, op, pc, CTX_ANY); }
+static uint32_t opt_169(Machine *m, const Op *op, uint32_t pc) { return opk_169(m, op, pc, CTX_TIMED); }
 
 /* idle2  (idle2) */
-static uint32_t op_170(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_170(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     return idle(m, nxt, 1);
 }
+static uint32_t op_170(Machine *m, const Op *op, uint32_t pc) { return opk_170(m, op, pc, CTX_ANY); }
+static uint32_t opt_170(Machine *m, const Op *op, uint32_t pc) { return opk_170(m, op, pc, CTX_TIMED); }
 
 /* lopower  (lopower) */
-static uint32_t op_171(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_171(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     lopower(m, 1);
     return nxt;
 }
+static uint32_t op_171(Machine *m, const Op *op, uint32_t pc) { return opk_171(m, op, pc, CTX_ANY); }
+static uint32_t opt_171(Machine *m, const Op *op, uint32_t pc) { return opk_171(m, op, pc, CTX_TIMED); }
 
 /* maxspeed  (maxspeed) */
-static uint32_t op_172(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_172(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     lopower(m, 0);
     return nxt;
 }
+static uint32_t op_172(Machine *m, const Op *op, uint32_t pc) { return opk_172(m, op, pc, CTX_ANY); }
+static uint32_t opt_172(Machine *m, const Op *op, uint32_t pc) { return opk_172(m, op, pc, CTX_TIMED); }
 
 /* sigi  (sigi) */
-static uint32_t op_173(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_173(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     interlock(m, 2);
     return nxt;
 }
+static uint32_t op_173(Machine *m, const Op *op, uint32_t pc) { return opk_173(m, op, pc, CTX_ANY); }
+static uint32_t opt_173(Machine *m, const Op *op, uint32_t pc) { return opk_173(m, op, pc, CTX_TIMED); }
 
 /* swi  (swi) */
-static uint32_t op_174(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_174(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     return swi(m, nxt);
 }
+static uint32_t op_174(Machine *m, const Op *op, uint32_t pc) { return opk_174(m, op, pc, CTX_ANY); }
+static uint32_t opt_174(Machine *m, const Op *op, uint32_t pc) { return opk_174(m, op, pc, CTX_TIMED); }
 
 /* addc3 reg reg reg (addc3) */
-static uint32_t op_175(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_175(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3158,14 +3506,16 @@ static uint32_t op_175(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_175(Machine *m, const Op *op, uint32_t pc) { return opk_175(m, op, pc, CTX_ANY); }
+static uint32_t opt_175(Machine *m, const Op *op, uint32_t pc) { return opk_175(m, op, pc, CTX_TIMED); }
 
 /* addc3 reg ind reg (addc3) */
-static uint32_t op_176(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_176(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -3186,14 +3536,16 @@ static uint32_t op_176(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_176(Machine *m, const Op *op, uint32_t pc) { return opk_176(m, op, pc, CTX_ANY); }
+static uint32_t opt_176(Machine *m, const Op *op, uint32_t pc) { return opk_176(m, op, pc, CTX_TIMED); }
 
 /* addc3 ind reg reg (addc3) */
-static uint32_t op_177(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_177(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -3214,16 +3566,18 @@ static uint32_t op_177(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_177(Machine *m, const Op *op, uint32_t pc) { return opk_177(m, op, pc, CTX_ANY); }
+static uint32_t opt_177(Machine *m, const Op *op, uint32_t pc) { return opk_177(m, op, pc, CTX_TIMED); }
 
 /* addc3 ind ind reg (addc3) */
-static uint32_t op_178(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_178(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -3244,26 +3598,30 @@ static uint32_t op_178(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_178(Machine *m, const Op *op, uint32_t pc) { return opk_178(m, op, pc, CTX_ANY); }
+static uint32_t opt_178(Machine *m, const Op *op, uint32_t pc) { return opk_178(m, op, pc, CTX_TIMED); }
 
 /* addf3 reg reg reg (addf3) */
-static uint32_t op_179(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_179(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_addf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[2].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_179(Machine *m, const Op *op, uint32_t pc) { return opk_179(m, op, pc, CTX_ANY); }
+static uint32_t opt_179(Machine *m, const Op *op, uint32_t pc) { return opk_179(m, op, pc, CTX_TIMED); }
 
 /* addf3 reg ind reg (addf3) */
-static uint32_t op_180(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_180(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_addf(&m->fs, f3, R[op->o[0].reg]);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -3271,14 +3629,16 @@ static uint32_t op_180(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_180(Machine *m, const Op *op, uint32_t pc) { return opk_180(m, op, pc, CTX_ANY); }
+static uint32_t opt_180(Machine *m, const Op *op, uint32_t pc) { return opk_180(m, op, pc, CTX_TIMED); }
 
 /* addf3 ind reg reg (addf3) */
-static uint32_t op_181(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_181(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -3286,17 +3646,19 @@ static uint32_t op_181(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_181(Machine *m, const Op *op, uint32_t pc) { return opk_181(m, op, pc, CTX_ANY); }
+static uint32_t opt_181(Machine *m, const Op *op, uint32_t pc) { return opk_181(m, op, pc, CTX_TIMED); }
 
 /* addf3 ind ind reg (addf3) */
-static uint32_t op_182(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_182(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[0]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fr9 = fp_addf(&m->fs, f3, f6);
     uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
@@ -3304,12 +3666,14 @@ static uint32_t op_182(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
     return nxt;
 }
+static uint32_t op_182(Machine *m, const Op *op, uint32_t pc) { return opk_182(m, op, pc, CTX_ANY); }
+static uint32_t opt_182(Machine *m, const Op *op, uint32_t pc) { return opk_182(m, op, pc, CTX_TIMED); }
 
 /* addi3 reg reg reg (addi3) */
-static uint32_t op_183(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_183(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3330,14 +3694,16 @@ static uint32_t op_183(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_183(Machine *m, const Op *op, uint32_t pc) { return opk_183(m, op, pc, CTX_ANY); }
+static uint32_t opt_183(Machine *m, const Op *op, uint32_t pc) { return opk_183(m, op, pc, CTX_TIMED); }
 
 /* addi3 reg ind reg (addi3) */
-static uint32_t op_184(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_184(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -3358,14 +3724,16 @@ static uint32_t op_184(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_184(Machine *m, const Op *op, uint32_t pc) { return opk_184(m, op, pc, CTX_ANY); }
+static uint32_t opt_184(Machine *m, const Op *op, uint32_t pc) { return opk_184(m, op, pc, CTX_TIMED); }
 
 /* addi3 ind reg reg (addi3) */
-static uint32_t op_185(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_185(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -3386,16 +3754,18 @@ static uint32_t op_185(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_185(Machine *m, const Op *op, uint32_t pc) { return opk_185(m, op, pc, CTX_ANY); }
+static uint32_t opt_185(Machine *m, const Op *op, uint32_t pc) { return opk_185(m, op, pc, CTX_TIMED); }
 
 /* addi3 ind ind reg (addi3) */
-static uint32_t op_186(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_186(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -3416,12 +3786,14 @@ static uint32_t op_186(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_186(Machine *m, const Op *op, uint32_t pc) { return opk_186(m, op, pc, CTX_ANY); }
+static uint32_t opt_186(Machine *m, const Op *op, uint32_t pc) { return opk_186(m, op, pc, CTX_TIMED); }
 
 /* and3 reg reg reg (and3) */
-static uint32_t op_187(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_187(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3435,14 +3807,16 @@ static uint32_t op_187(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_187(Machine *m, const Op *op, uint32_t pc) { return opk_187(m, op, pc, CTX_ANY); }
+static uint32_t opt_187(Machine *m, const Op *op, uint32_t pc) { return opk_187(m, op, pc, CTX_TIMED); }
 
 /* and3 reg ind reg (and3) */
-static uint32_t op_188(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_188(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -3456,14 +3830,16 @@ static uint32_t op_188(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_188(Machine *m, const Op *op, uint32_t pc) { return opk_188(m, op, pc, CTX_ANY); }
+static uint32_t opt_188(Machine *m, const Op *op, uint32_t pc) { return opk_188(m, op, pc, CTX_TIMED); }
 
 /* and3 ind reg reg (and3) */
-static uint32_t op_189(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_189(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -3477,16 +3853,18 @@ static uint32_t op_189(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_189(Machine *m, const Op *op, uint32_t pc) { return opk_189(m, op, pc, CTX_ANY); }
+static uint32_t opt_189(Machine *m, const Op *op, uint32_t pc) { return opk_189(m, op, pc, CTX_TIMED); }
 
 /* and3 ind ind reg (and3) */
-static uint32_t op_190(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_190(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -3500,12 +3878,14 @@ static uint32_t op_190(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_190(Machine *m, const Op *op, uint32_t pc) { return opk_190(m, op, pc, CTX_ANY); }
+static uint32_t opt_190(Machine *m, const Op *op, uint32_t pc) { return opk_190(m, op, pc, CTX_TIMED); }
 
 /* andn3 reg reg reg (andn3) */
-static uint32_t op_191(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_191(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3519,14 +3899,16 @@ static uint32_t op_191(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_191(Machine *m, const Op *op, uint32_t pc) { return opk_191(m, op, pc, CTX_ANY); }
+static uint32_t opt_191(Machine *m, const Op *op, uint32_t pc) { return opk_191(m, op, pc, CTX_TIMED); }
 
 /* andn3 reg ind reg (andn3) */
-static uint32_t op_192(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_192(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -3540,14 +3922,16 @@ static uint32_t op_192(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_192(Machine *m, const Op *op, uint32_t pc) { return opk_192(m, op, pc, CTX_ANY); }
+static uint32_t opt_192(Machine *m, const Op *op, uint32_t pc) { return opk_192(m, op, pc, CTX_TIMED); }
 
 /* andn3 ind reg reg (andn3) */
-static uint32_t op_193(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_193(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -3561,16 +3945,18 @@ static uint32_t op_193(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_193(Machine *m, const Op *op, uint32_t pc) { return opk_193(m, op, pc, CTX_ANY); }
+static uint32_t opt_193(Machine *m, const Op *op, uint32_t pc) { return opk_193(m, op, pc, CTX_TIMED); }
 
 /* andn3 ind ind reg (andn3) */
-static uint32_t op_194(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_194(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -3584,12 +3970,14 @@ static uint32_t op_194(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_194(Machine *m, const Op *op, uint32_t pc) { return opk_194(m, op, pc, CTX_ANY); }
+static uint32_t opt_194(Machine *m, const Op *op, uint32_t pc) { return opk_194(m, op, pc, CTX_TIMED); }
 
 /* ash3 reg reg reg (ash3) */
-static uint32_t op_195(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_195(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3604,14 +3992,16 @@ static uint32_t op_195(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_195(Machine *m, const Op *op, uint32_t pc) { return opk_195(m, op, pc, CTX_ANY); }
+static uint32_t opt_195(Machine *m, const Op *op, uint32_t pc) { return opk_195(m, op, pc, CTX_TIMED); }
 
 /* ash3 reg ind reg (ash3) */
-static uint32_t op_196(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_196(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -3626,14 +4016,16 @@ static uint32_t op_196(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_196(Machine *m, const Op *op, uint32_t pc) { return opk_196(m, op, pc, CTX_ANY); }
+static uint32_t opt_196(Machine *m, const Op *op, uint32_t pc) { return opk_196(m, op, pc, CTX_TIMED); }
 
 /* ash3 ind reg reg (ash3) */
-static uint32_t op_197(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_197(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -3648,16 +4040,18 @@ static uint32_t op_197(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_197(Machine *m, const Op *op, uint32_t pc) { return opk_197(m, op, pc, CTX_ANY); }
+static uint32_t opt_197(Machine *m, const Op *op, uint32_t pc) { return opk_197(m, op, pc, CTX_TIMED); }
 
 /* ash3 ind ind reg (ash3) */
-static uint32_t op_198(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_198(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -3672,64 +4066,74 @@ static uint32_t op_198(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_198(Machine *m, const Op *op, uint32_t pc) { return opk_198(m, op, pc, CTX_ANY); }
+static uint32_t opt_198(Machine *m, const Op *op, uint32_t pc) { return opk_198(m, op, pc, CTX_TIMED); }
 
 /* cmpf3 reg reg (cmpf3) */
-static uint32_t op_199(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_199(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_199(Machine *m, const Op *op, uint32_t pc) { return opk_199(m, op, pc, CTX_ANY); }
+static uint32_t opt_199(Machine *m, const Op *op, uint32_t pc) { return opk_199(m, op, pc, CTX_TIMED); }
 
 /* cmpf3 reg ind (cmpf3) */
-static uint32_t op_200(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_200(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t nf = fp_cmpf(&m->fs, f3, R[op->o[0].reg]);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_200(Machine *m, const Op *op, uint32_t pc) { return opk_200(m, op, pc, CTX_ANY); }
+static uint32_t opt_200(Machine *m, const Op *op, uint32_t pc) { return opk_200(m, op, pc, CTX_TIMED); }
 
 /* cmpf3 ind reg (cmpf3) */
-static uint32_t op_201(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_201(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t nf = fp_cmpf(&m->fs, R[op->o[1].reg], f3);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_201(Machine *m, const Op *op, uint32_t pc) { return opk_201(m, op, pc, CTX_ANY); }
+static uint32_t opt_201(Machine *m, const Op *op, uint32_t pc) { return opk_201(m, op, pc, CTX_TIMED); }
 
 /* cmpf3 ind ind (cmpf3) */
-static uint32_t op_202(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_202(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[0]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     uint32_t nf = fp_cmpf(&m->fs, f3, f6);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_202(Machine *m, const Op *op, uint32_t pc) { return opk_202(m, op, pc, CTX_ANY); }
+static uint32_t opt_202(Machine *m, const Op *op, uint32_t pc) { return opk_202(m, op, pc, CTX_TIMED); }
 
 /* cmpi3 reg reg (cmpi3) */
-static uint32_t op_203(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_203(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3747,14 +4151,16 @@ static uint32_t op_203(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf2 & 0x1f) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_203(Machine *m, const Op *op, uint32_t pc) { return opk_203(m, op, pc, CTX_ANY); }
+static uint32_t opt_203(Machine *m, const Op *op, uint32_t pc) { return opk_203(m, op, pc, CTX_TIMED); }
 
 /* cmpi3 reg ind (cmpi3) */
-static uint32_t op_204(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_204(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -3772,14 +4178,16 @@ static uint32_t op_204(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_204(Machine *m, const Op *op, uint32_t pc) { return opk_204(m, op, pc, CTX_ANY); }
+static uint32_t opt_204(Machine *m, const Op *op, uint32_t pc) { return opk_204(m, op, pc, CTX_TIMED); }
 
 /* cmpi3 ind reg (cmpi3) */
-static uint32_t op_205(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_205(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -3797,16 +4205,18 @@ static uint32_t op_205(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_205(Machine *m, const Op *op, uint32_t pc) { return opk_205(m, op, pc, CTX_ANY); }
+static uint32_t opt_205(Machine *m, const Op *op, uint32_t pc) { return opk_205(m, op, pc, CTX_TIMED); }
 
 /* cmpi3 ind ind (cmpi3) */
-static uint32_t op_206(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_206(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -3824,12 +4234,14 @@ static uint32_t op_206(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf6 & 0x1f) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
     return nxt;
 }
+static uint32_t op_206(Machine *m, const Op *op, uint32_t pc) { return opk_206(m, op, pc, CTX_ANY); }
+static uint32_t opt_206(Machine *m, const Op *op, uint32_t pc) { return opk_206(m, op, pc, CTX_TIMED); }
 
 /* lsh3 reg reg reg (lsh3) */
-static uint32_t op_207(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_207(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3844,14 +4256,16 @@ static uint32_t op_207(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_207(Machine *m, const Op *op, uint32_t pc) { return opk_207(m, op, pc, CTX_ANY); }
+static uint32_t opt_207(Machine *m, const Op *op, uint32_t pc) { return opk_207(m, op, pc, CTX_TIMED); }
 
 /* lsh3 reg ind reg (lsh3) */
-static uint32_t op_208(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_208(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -3866,14 +4280,16 @@ static uint32_t op_208(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_208(Machine *m, const Op *op, uint32_t pc) { return opk_208(m, op, pc, CTX_ANY); }
+static uint32_t opt_208(Machine *m, const Op *op, uint32_t pc) { return opk_208(m, op, pc, CTX_TIMED); }
 
 /* lsh3 ind reg reg (lsh3) */
-static uint32_t op_209(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_209(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -3888,16 +4304,18 @@ static uint32_t op_209(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_209(Machine *m, const Op *op, uint32_t pc) { return opk_209(m, op, pc, CTX_ANY); }
+static uint32_t opt_209(Machine *m, const Op *op, uint32_t pc) { return opk_209(m, op, pc, CTX_TIMED); }
 
 /* lsh3 ind ind reg (lsh3) */
-static uint32_t op_210(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_210(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -3912,26 +4330,30 @@ static uint32_t op_210(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_210(Machine *m, const Op *op, uint32_t pc) { return opk_210(m, op, pc, CTX_ANY); }
+static uint32_t opt_210(Machine *m, const Op *op, uint32_t pc) { return opk_210(m, op, pc, CTX_TIMED); }
 
 /* mpyf3 reg reg reg (mpyf3) */
-static uint32_t op_211(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_211(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_mpyf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[2].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_211(Machine *m, const Op *op, uint32_t pc) { return opk_211(m, op, pc, CTX_ANY); }
+static uint32_t opt_211(Machine *m, const Op *op, uint32_t pc) { return opk_211(m, op, pc, CTX_TIMED); }
 
 /* mpyf3 reg ind reg (mpyf3) */
-static uint32_t op_212(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_212(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_mpyf(&m->fs, f3, R[op->o[0].reg]);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -3939,14 +4361,16 @@ static uint32_t op_212(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_212(Machine *m, const Op *op, uint32_t pc) { return opk_212(m, op, pc, CTX_ANY); }
+static uint32_t opt_212(Machine *m, const Op *op, uint32_t pc) { return opk_212(m, op, pc, CTX_TIMED); }
 
 /* mpyf3 ind reg reg (mpyf3) */
-static uint32_t op_213(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_213(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -3954,17 +4378,19 @@ static uint32_t op_213(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_213(Machine *m, const Op *op, uint32_t pc) { return opk_213(m, op, pc, CTX_ANY); }
+static uint32_t opt_213(Machine *m, const Op *op, uint32_t pc) { return opk_213(m, op, pc, CTX_TIMED); }
 
 /* mpyf3 ind ind reg (mpyf3) */
-static uint32_t op_214(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_214(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[0]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fr9 = fp_mpyf(&m->fs, f3, f6);
     uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
@@ -3972,12 +4398,14 @@ static uint32_t op_214(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
     return nxt;
 }
+static uint32_t op_214(Machine *m, const Op *op, uint32_t pc) { return opk_214(m, op, pc, CTX_ANY); }
+static uint32_t opt_214(Machine *m, const Op *op, uint32_t pc) { return opk_214(m, op, pc, CTX_TIMED); }
 
 /* mpyi3 reg reg reg (mpyi3) */
-static uint32_t op_215(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_215(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -3996,14 +4424,16 @@ static uint32_t op_215(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_215(Machine *m, const Op *op, uint32_t pc) { return opk_215(m, op, pc, CTX_ANY); }
+static uint32_t opt_215(Machine *m, const Op *op, uint32_t pc) { return opk_215(m, op, pc, CTX_TIMED); }
 
 /* mpyi3 reg ind reg (mpyi3) */
-static uint32_t op_216(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_216(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -4022,14 +4452,16 @@ static uint32_t op_216(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_216(Machine *m, const Op *op, uint32_t pc) { return opk_216(m, op, pc, CTX_ANY); }
+static uint32_t opt_216(Machine *m, const Op *op, uint32_t pc) { return opk_216(m, op, pc, CTX_TIMED); }
 
 /* mpyi3 ind reg reg (mpyi3) */
-static uint32_t op_217(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_217(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4048,16 +4480,18 @@ static uint32_t op_217(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_217(Machine *m, const Op *op, uint32_t pc) { return opk_217(m, op, pc, CTX_ANY); }
+static uint32_t opt_217(Machine *m, const Op *op, uint32_t pc) { return opk_217(m, op, pc, CTX_TIMED); }
 
 /* mpyi3 ind ind reg (mpyi3) */
-static uint32_t op_218(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_218(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -4076,12 +4510,14 @@ static uint32_t op_218(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_218(Machine *m, const Op *op, uint32_t pc) { return opk_218(m, op, pc, CTX_ANY); }
+static uint32_t opt_218(Machine *m, const Op *op, uint32_t pc) { return opk_218(m, op, pc, CTX_TIMED); }
 
 /* or3 reg reg reg (or3) */
-static uint32_t op_219(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_219(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -4095,14 +4531,16 @@ static uint32_t op_219(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_219(Machine *m, const Op *op, uint32_t pc) { return opk_219(m, op, pc, CTX_ANY); }
+static uint32_t opt_219(Machine *m, const Op *op, uint32_t pc) { return opk_219(m, op, pc, CTX_TIMED); }
 
 /* or3 reg ind reg (or3) */
-static uint32_t op_220(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_220(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -4116,14 +4554,16 @@ static uint32_t op_220(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_220(Machine *m, const Op *op, uint32_t pc) { return opk_220(m, op, pc, CTX_ANY); }
+static uint32_t opt_220(Machine *m, const Op *op, uint32_t pc) { return opk_220(m, op, pc, CTX_TIMED); }
 
 /* or3 ind reg reg (or3) */
-static uint32_t op_221(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_221(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4137,16 +4577,18 @@ static uint32_t op_221(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_221(Machine *m, const Op *op, uint32_t pc) { return opk_221(m, op, pc, CTX_ANY); }
+static uint32_t opt_221(Machine *m, const Op *op, uint32_t pc) { return opk_221(m, op, pc, CTX_TIMED); }
 
 /* or3 ind ind reg (or3) */
-static uint32_t op_222(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_222(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -4160,12 +4602,14 @@ static uint32_t op_222(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_222(Machine *m, const Op *op, uint32_t pc) { return opk_222(m, op, pc, CTX_ANY); }
+static uint32_t opt_222(Machine *m, const Op *op, uint32_t pc) { return opk_222(m, op, pc, CTX_TIMED); }
 
 /* subb3 reg reg reg (subb3) */
-static uint32_t op_223(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_223(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -4186,14 +4630,16 @@ static uint32_t op_223(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_223(Machine *m, const Op *op, uint32_t pc) { return opk_223(m, op, pc, CTX_ANY); }
+static uint32_t opt_223(Machine *m, const Op *op, uint32_t pc) { return opk_223(m, op, pc, CTX_TIMED); }
 
 /* subb3 reg ind reg (subb3) */
-static uint32_t op_224(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_224(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -4214,14 +4660,16 @@ static uint32_t op_224(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_224(Machine *m, const Op *op, uint32_t pc) { return opk_224(m, op, pc, CTX_ANY); }
+static uint32_t opt_224(Machine *m, const Op *op, uint32_t pc) { return opk_224(m, op, pc, CTX_TIMED); }
 
 /* subb3 ind reg reg (subb3) */
-static uint32_t op_225(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_225(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4242,16 +4690,18 @@ static uint32_t op_225(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_225(Machine *m, const Op *op, uint32_t pc) { return opk_225(m, op, pc, CTX_ANY); }
+static uint32_t opt_225(Machine *m, const Op *op, uint32_t pc) { return opk_225(m, op, pc, CTX_TIMED); }
 
 /* subb3 ind ind reg (subb3) */
-static uint32_t op_226(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_226(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -4272,26 +4722,30 @@ static uint32_t op_226(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_226(Machine *m, const Op *op, uint32_t pc) { return opk_226(m, op, pc, CTX_ANY); }
+static uint32_t opt_226(Machine *m, const Op *op, uint32_t pc) { return opk_226(m, op, pc, CTX_TIMED); }
 
 /* subf3 reg reg reg (subf3) */
-static uint32_t op_227(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_227(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     fres fr3 = fp_subf(&m->fs, R[op->o[1].reg], R[op->o[0].reg]);
     uint64_t res1 = fr3.v; uint32_t nf2 = fr3.f;
     R[op->o[2].reg] = res1;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_227(Machine *m, const Op *op, uint32_t pc) { return opk_227(m, op, pc, CTX_ANY); }
+static uint32_t opt_227(Machine *m, const Op *op, uint32_t pc) { return opk_227(m, op, pc, CTX_TIMED); }
 
 /* subf3 reg ind reg (subf3) */
-static uint32_t op_228(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_228(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_subf(&m->fs, f3, R[op->o[0].reg]);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -4299,14 +4753,16 @@ static uint32_t op_228(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_228(Machine *m, const Op *op, uint32_t pc) { return opk_228(m, op, pc, CTX_ANY); }
+static uint32_t opt_228(Machine *m, const Op *op, uint32_t pc) { return opk_228(m, op, pc, CTX_TIMED); }
 
 /* subf3 ind reg reg (subf3) */
-static uint32_t op_229(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_229(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_subf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
@@ -4314,17 +4770,19 @@ static uint32_t op_229(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_229(Machine *m, const Op *op, uint32_t pc) { return opk_229(m, op, pc, CTX_ANY); }
+static uint32_t opt_229(Machine *m, const Op *op, uint32_t pc) { return opk_229(m, op, pc, CTX_TIMED); }
 
 /* subf3 ind ind reg (subf3) */
-static uint32_t op_230(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_230(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[0]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fr9 = fp_subf(&m->fs, f3, f6);
     uint64_t res7 = fr9.v; uint32_t nf8 = fr9.f;
@@ -4332,12 +4790,14 @@ static uint32_t op_230(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf8 & 0x1e) | ((uint64_t)(nf8 & 2) << 4) | ((uint64_t)(nf8 & 16) << 2);
     return nxt;
 }
+static uint32_t op_230(Machine *m, const Op *op, uint32_t pc) { return opk_230(m, op, pc, CTX_ANY); }
+static uint32_t opt_230(Machine *m, const Op *op, uint32_t pc) { return opk_230(m, op, pc, CTX_TIMED); }
 
 /* subi3 reg reg reg (subi3) */
-static uint32_t op_231(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_231(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -4358,14 +4818,16 @@ static uint32_t op_231(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_231(Machine *m, const Op *op, uint32_t pc) { return opk_231(m, op, pc, CTX_ANY); }
+static uint32_t opt_231(Machine *m, const Op *op, uint32_t pc) { return opk_231(m, op, pc, CTX_TIMED); }
 
 /* subi3 reg ind reg (subi3) */
-static uint32_t op_232(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_232(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -4386,14 +4848,16 @@ static uint32_t op_232(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_232(Machine *m, const Op *op, uint32_t pc) { return opk_232(m, op, pc, CTX_ANY); }
+static uint32_t opt_232(Machine *m, const Op *op, uint32_t pc) { return opk_232(m, op, pc, CTX_TIMED); }
 
 /* subi3 ind reg reg (subi3) */
-static uint32_t op_233(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_233(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4414,16 +4878,18 @@ static uint32_t op_233(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_233(Machine *m, const Op *op, uint32_t pc) { return opk_233(m, op, pc, CTX_ANY); }
+static uint32_t opt_233(Machine *m, const Op *op, uint32_t pc) { return opk_233(m, op, pc, CTX_TIMED); }
 
 /* subi3 ind ind reg (subi3) */
-static uint32_t op_234(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_234(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -4444,12 +4910,14 @@ static uint32_t op_234(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_234(Machine *m, const Op *op, uint32_t pc) { return opk_234(m, op, pc, CTX_ANY); }
+static uint32_t opt_234(Machine *m, const Op *op, uint32_t pc) { return opk_234(m, op, pc, CTX_TIMED); }
 
 /* tstb3 reg reg (tstb3) */
-static uint32_t op_235(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_235(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -4460,14 +4928,16 @@ static uint32_t op_235(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf2 & 0x1e) | ((uint64_t)(nf2 & 2) << 4) | ((uint64_t)(nf2 & 16) << 2);
     return nxt;
 }
+static uint32_t op_235(Machine *m, const Op *op, uint32_t pc) { return opk_235(m, op, pc, CTX_ANY); }
+static uint32_t opt_235(Machine *m, const Op *op, uint32_t pc) { return opk_235(m, op, pc, CTX_TIMED); }
 
 /* tstb3 reg ind (tstb3) */
-static uint32_t op_236(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_236(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -4478,14 +4948,16 @@ static uint32_t op_236(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_236(Machine *m, const Op *op, uint32_t pc) { return opk_236(m, op, pc, CTX_ANY); }
+static uint32_t opt_236(Machine *m, const Op *op, uint32_t pc) { return opk_236(m, op, pc, CTX_TIMED); }
 
 /* tstb3 ind reg (tstb3) */
-static uint32_t op_237(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_237(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4496,16 +4968,18 @@ static uint32_t op_237(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_237(Machine *m, const Op *op, uint32_t pc) { return opk_237(m, op, pc, CTX_ANY); }
+static uint32_t opt_237(Machine *m, const Op *op, uint32_t pc) { return opk_237(m, op, pc, CTX_TIMED); }
 
 /* tstb3 ind ind (tstb3) */
-static uint32_t op_238(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_238(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -4516,12 +4990,14 @@ static uint32_t op_238(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf6 & 0x1e) | ((uint64_t)(nf6 & 2) << 4) | ((uint64_t)(nf6 & 16) << 2);
     return nxt;
 }
+static uint32_t op_238(Machine *m, const Op *op, uint32_t pc) { return opk_238(m, op, pc, CTX_ANY); }
+static uint32_t opt_238(Machine *m, const Op *op, uint32_t pc) { return opk_238(m, op, pc, CTX_TIMED); }
 
 /* xor3 reg reg reg (xor3) */
-static uint32_t op_239(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_239(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x3 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y4 = ((uint32_t)R[op->o[0].reg]);
     (void)x3; (void)y4;
@@ -4535,14 +5011,16 @@ static uint32_t op_239(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_239(Machine *m, const Op *op, uint32_t pc) { return opk_239(m, op, pc, CTX_ANY); }
+static uint32_t opt_239(Machine *m, const Op *op, uint32_t pc) { return opk_239(m, op, pc, CTX_TIMED); }
 
 /* xor3 reg ind reg (xor3) */
-static uint32_t op_240(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_240(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -4556,14 +5034,16 @@ static uint32_t op_240(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_240(Machine *m, const Op *op, uint32_t pc) { return opk_240(m, op, pc, CTX_ANY); }
+static uint32_t opt_240(Machine *m, const Op *op, uint32_t pc) { return opk_240(m, op, pc, CTX_TIMED); }
 
 /* xor3 ind reg reg (xor3) */
-static uint32_t op_241(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_241(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4577,16 +5057,18 @@ static uint32_t op_241(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_241(Machine *m, const Op *op, uint32_t pc) { return opk_241(m, op, pc, CTX_ANY); }
+static uint32_t opt_241(Machine *m, const Op *op, uint32_t pc) { return opk_241(m, op, pc, CTX_TIMED); }
 
 /* xor3 ind ind reg (xor3) */
-static uint32_t op_242(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_242(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[0]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -4600,54 +5082,64 @@ static uint32_t op_242(Machine *m, const Op *op, uint32_t pc) {
     }
     return nxt;
 }
+static uint32_t op_242(Machine *m, const Op *op, uint32_t pc) { return opk_242(m, op, pc, CTX_ANY); }
+static uint32_t opt_242(Machine *m, const Op *op, uint32_t pc) { return opk_242(m, op, pc, CTX_TIMED); }
 
 /* ldf{c} reg reg (ldfcond) */
-static uint32_t op_243(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_243(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     if (COND(op->cond)) R[op->o[1].reg] = R[op->o[0].reg];
     return nxt;
 }
+static uint32_t op_243(Machine *m, const Op *op, uint32_t pc) { return opk_243(m, op, pc, CTX_ANY); }
+static uint32_t opt_243(Machine *m, const Op *op, uint32_t pc) { return opk_243(m, op, pc, CTX_TIMED); }
 
 /* ldf{c} dir reg (ldfcond) */
-static uint32_t op_244(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_244(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     if (COND(op->cond)) R[op->o[1].reg] = f3;
     return nxt;
 }
+static uint32_t op_244(Machine *m, const Op *op, uint32_t pc) { return opk_244(m, op, pc, CTX_ANY); }
+static uint32_t opt_244(Machine *m, const Op *op, uint32_t pc) { return opk_244(m, op, pc, CTX_TIMED); }
 
 /* ldf{c} ind reg (ldfcond) */
-static uint32_t op_245(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_245(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     if (COND(op->cond)) R[op->o[1].reg] = f3;
     return nxt;
 }
+static uint32_t op_245(Machine *m, const Op *op, uint32_t pc) { return opk_245(m, op, pc, CTX_ANY); }
+static uint32_t opt_245(Machine *m, const Op *op, uint32_t pc) { return opk_245(m, op, pc, CTX_TIMED); }
 
 /* ldf{c} imm reg (ldfcond) */
-static uint32_t op_246(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_246(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     if (COND(op->cond)) R[op->o[1].reg] = ((uint64_t)op->o[0].fval);
     return nxt;
 }
+static uint32_t op_246(Machine *m, const Op *op, uint32_t pc) { return opk_246(m, op, pc, CTX_ANY); }
+static uint32_t opt_246(Machine *m, const Op *op, uint32_t pc) { return opk_246(m, op, pc, CTX_TIMED); }
 
 /* ldi{c} reg reg (ldicond) */
-static uint32_t op_247(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_247(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x2 = 0;
     uint32_t y3 = ((uint32_t)R[op->o[0].reg]);
     (void)x2; (void)y3;
@@ -4656,14 +5148,16 @@ static uint32_t op_247(Machine *m, const Op *op, uint32_t pc) {
     if (COND(op->cond)) INT_DST(op->o[1].reg, res1);
     return nxt;
 }
+static uint32_t op_247(Machine *m, const Op *op, uint32_t pc) { return opk_247(m, op, pc, CTX_ANY); }
+static uint32_t opt_247(Machine *m, const Op *op, uint32_t pc) { return opk_247(m, op, pc, CTX_TIMED); }
 
 /* ldi{c} dir reg (ldicond) */
-static uint32_t op_248(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_248(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[0].val;
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x4 = 0;
     uint32_t y5 = m2;
     (void)x4; (void)y5;
@@ -4672,14 +5166,16 @@ static uint32_t op_248(Machine *m, const Op *op, uint32_t pc) {
     if (COND(op->cond)) INT_DST(op->o[1].reg, res3);
     return nxt;
 }
+static uint32_t op_248(Machine *m, const Op *op, uint32_t pc) { return opk_248(m, op, pc, CTX_ANY); }
+static uint32_t opt_248(Machine *m, const Op *op, uint32_t pc) { return opk_248(m, op, pc, CTX_TIMED); }
 
 /* ldi{c} ind reg (ldicond) */
-static uint32_t op_249(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_249(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x4 = 0;
     uint32_t y5 = m2;
     (void)x4; (void)y5;
@@ -4688,12 +5184,14 @@ static uint32_t op_249(Machine *m, const Op *op, uint32_t pc) {
     if (COND(op->cond)) INT_DST(op->o[1].reg, res3);
     return nxt;
 }
+static uint32_t op_249(Machine *m, const Op *op, uint32_t pc) { return opk_249(m, op, pc, CTX_ANY); }
+static uint32_t opt_249(Machine *m, const Op *op, uint32_t pc) { return opk_249(m, op, pc, CTX_TIMED); }
 
 /* ldi{c} imm reg (ldicond) */
-static uint32_t op_250(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_250(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t x2 = 0;
     uint32_t y3 = ((uint32_t)op->o[0].val);
     (void)x2; (void)y3;
@@ -4702,206 +5200,244 @@ static uint32_t op_250(Machine *m, const Op *op, uint32_t pc) {
     if (COND(op->cond)) INT_DST(op->o[1].reg, res1);
     return nxt;
 }
+static uint32_t op_250(Machine *m, const Op *op, uint32_t pc) { return opk_250(m, op, pc, CTX_ANY); }
+static uint32_t opt_250(Machine *m, const Op *op, uint32_t pc) { return opk_250(m, op, pc, CTX_TIMED); }
 
 /* br imm (br) */
-static uint32_t op_251(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_251(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     return (uint32_t)op->o[0].val;
 }
+static uint32_t op_251(Machine *m, const Op *op, uint32_t pc) { return opk_251(m, op, pc, CTX_ANY); }
+static uint32_t opt_251(Machine *m, const Op *op, uint32_t pc) { return opk_251(m, op, pc, CTX_TIMED); }
 
 /* brd imm (brd) */
-static uint32_t op_252(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_252(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     delayed(m, (int64_t)op->o[0].val);
     return nxt;
 }
+static uint32_t op_252(Machine *m, const Op *op, uint32_t pc) { return opk_252(m, op, pc, CTX_ANY); }
+static uint32_t opt_252(Machine *m, const Op *op, uint32_t pc) { return opk_252(m, op, pc, CTX_TIMED); }
 
 /* call imm (call) */
-static uint32_t op_253(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_253(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     R[20] = (R[20] + 1) & 0xFFFFFFFFu;
     uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-    WR(a, nxt);
+    WRK(a, nxt);
     return (uint32_t)op->o[0].val;
 }
+static uint32_t op_253(Machine *m, const Op *op, uint32_t pc) { return opk_253(m, op, pc, CTX_ANY); }
+static uint32_t opt_253(Machine *m, const Op *op, uint32_t pc) { return opk_253(m, op, pc, CTX_TIMED); }
 
 /* rptb imm (rptb) */
-static uint32_t op_254(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_254(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     rptb_start(m, nxt, (uint32_t)op->o[0].val);
     return nxt;
 }
+static uint32_t op_254(Machine *m, const Op *op, uint32_t pc) { return opk_254(m, op, pc, CTX_ANY); }
+static uint32_t opt_254(Machine *m, const Op *op, uint32_t pc) { return opk_254(m, op, pc, CTX_TIMED); }
 
 /* b{c} reg (bcond) */
-static uint32_t op_255(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_255(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     return COND(op->cond) ? ((uint32_t)R[op->o[0].reg] & 0xFFFFFF) : nxt;
 }
+static uint32_t op_255(Machine *m, const Op *op, uint32_t pc) { return opk_255(m, op, pc, CTX_ANY); }
+static uint32_t opt_255(Machine *m, const Op *op, uint32_t pc) { return opk_255(m, op, pc, CTX_TIMED); }
 
 /* b{c} imm (bcond) */
-static uint32_t op_256(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_256(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     return COND(op->cond) ? (uint32_t)op->o[0].val : nxt;
 }
+static uint32_t op_256(Machine *m, const Op *op, uint32_t pc) { return opk_256(m, op, pc, CTX_ANY); }
+static uint32_t opt_256(Machine *m, const Op *op, uint32_t pc) { return opk_256(m, op, pc, CTX_TIMED); }
 
 /* db{c} reg reg (dbcond) */
-static uint32_t op_257(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_257(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint64_t x = R[op->o[0].reg];
     R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
     return (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? ((uint32_t)R[op->o[1].reg] & 0xFFFFFF) : nxt;
 }
+static uint32_t op_257(Machine *m, const Op *op, uint32_t pc) { return opk_257(m, op, pc, CTX_ANY); }
+static uint32_t opt_257(Machine *m, const Op *op, uint32_t pc) { return opk_257(m, op, pc, CTX_TIMED); }
 
 /* db{c} reg imm (dbcond) */
-static uint32_t op_258(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_258(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint64_t x = R[op->o[0].reg];
     R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
     return (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (uint32_t)op->o[1].val : nxt;
 }
+static uint32_t op_258(Machine *m, const Op *op, uint32_t pc) { return opk_258(m, op, pc, CTX_ANY); }
+static uint32_t opt_258(Machine *m, const Op *op, uint32_t pc) { return opk_258(m, op, pc, CTX_TIMED); }
 
 /* b{c}d reg (bcond) */
-static uint32_t op_259(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_259(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     delayed(m, COND(op->cond) ? (int64_t)(((uint32_t)R[op->o[0].reg] & 0xFFFFFF)) : -1);
     return nxt;
 }
+static uint32_t op_259(Machine *m, const Op *op, uint32_t pc) { return opk_259(m, op, pc, CTX_ANY); }
+static uint32_t opt_259(Machine *m, const Op *op, uint32_t pc) { return opk_259(m, op, pc, CTX_TIMED); }
 
 /* b{c}d imm (bcond) */
-static uint32_t op_260(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_260(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     delayed(m, COND(op->cond) ? (int64_t)((uint32_t)op->o[0].val) : -1);
     return nxt;
 }
+static uint32_t op_260(Machine *m, const Op *op, uint32_t pc) { return opk_260(m, op, pc, CTX_ANY); }
+static uint32_t opt_260(Machine *m, const Op *op, uint32_t pc) { return opk_260(m, op, pc, CTX_TIMED); }
 
 /* db{c}d reg reg (dbcond) */
-static uint32_t op_261(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_261(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint64_t x = R[op->o[0].reg];
     R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
     delayed(m, (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (int64_t)(((uint32_t)R[op->o[1].reg] & 0xFFFFFF)) : -1);
     return nxt;
 }
+static uint32_t op_261(Machine *m, const Op *op, uint32_t pc) { return opk_261(m, op, pc, CTX_ANY); }
+static uint32_t opt_261(Machine *m, const Op *op, uint32_t pc) { return opk_261(m, op, pc, CTX_TIMED); }
 
 /* db{c}d reg imm (dbcond) */
-static uint32_t op_262(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_262(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint64_t x = R[op->o[0].reg];
     R[op->o[0].reg] = (x & 0xFF000000u) | ((x - 1) & 0xFFFFFF);
     delayed(m, (COND(op->cond) && !(R[op->o[0].reg] & 0x800000)) ? (int64_t)((uint32_t)op->o[1].val) : -1);
     return nxt;
 }
+static uint32_t op_262(Machine *m, const Op *op, uint32_t pc) { return opk_262(m, op, pc, CTX_ANY); }
+static uint32_t opt_262(Machine *m, const Op *op, uint32_t pc) { return opk_262(m, op, pc, CTX_TIMED); }
 
 /* call{c} reg (callcond) */
-static uint32_t op_263(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_263(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     if (COND(op->cond)) {
         R[20] = (R[20] + 1) & 0xFFFFFFFFu;
         uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        WR(a, nxt);
+        WRK(a, nxt);
         return ((uint32_t)R[op->o[0].reg] & 0xFFFFFF);
     }
     return nxt;
 }
+static uint32_t op_263(Machine *m, const Op *op, uint32_t pc) { return opk_263(m, op, pc, CTX_ANY); }
+static uint32_t opt_263(Machine *m, const Op *op, uint32_t pc) { return opk_263(m, op, pc, CTX_TIMED); }
 
 /* call{c} imm (callcond) */
-static uint32_t op_264(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_264(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     if (COND(op->cond)) {
         R[20] = (R[20] + 1) & 0xFFFFFFFFu;
         uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-        WR(a, nxt);
+        WRK(a, nxt);
         return (uint32_t)op->o[0].val;
     }
     return nxt;
 }
+static uint32_t op_264(Machine *m, const Op *op, uint32_t pc) { return opk_264(m, op, pc, CTX_ANY); }
+static uint32_t opt_264(Machine *m, const Op *op, uint32_t pc) { return opk_264(m, op, pc, CTX_TIMED); }
 
 /* trap{c} imm (trapcond) */
-static uint32_t op_265(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_265(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     if (!COND(op->cond)) return nxt;
     return trap(m, (uint32_t)op->o[0].val, nxt);
 }
+static uint32_t op_265(Machine *m, const Op *op, uint32_t pc) { return opk_265(m, op, pc, CTX_ANY); }
+static uint32_t opt_265(Machine *m, const Op *op, uint32_t pc) { return opk_265(m, op, pc, CTX_TIMED); }
 
 /* reti{c}  (reticond) */
-static uint32_t op_266(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_266(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     if (!COND(op->cond)) return nxt;
     uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-    uint32_t m1 = RD(a);
+    uint32_t m1 = RDK(a);
     R[20] = (R[20] - 1) & 0xFFFFFFFFu;
     return reti(m, m1);
 }
+static uint32_t op_266(Machine *m, const Op *op, uint32_t pc) { return opk_266(m, op, pc, CTX_ANY); }
+static uint32_t opt_266(Machine *m, const Op *op, uint32_t pc) { return opk_266(m, op, pc, CTX_TIMED); }
 
 /* rets{c}  (retscond) */
-static uint32_t op_267(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_267(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     if (!COND(op->cond)) return nxt;
     uint32_t a = (uint32_t)R[20] & 0xFFFFFF;
-    uint32_t m1 = RD(a);
+    uint32_t m1 = RDK(a);
     R[20] = (R[20] - 1) & 0xFFFFFFFFu;
     return m1 & 0xFFFFFF;
 }
+static uint32_t op_267(Machine *m, const Op *op, uint32_t pc) { return opk_267(m, op, pc, CTX_ANY); }
+static uint32_t opt_267(Machine *m, const Op *op, uint32_t pc) { return opk_267(m, op, pc, CTX_TIMED); }
 
 /* absf||stf ind reg reg ind (absf) */
-static uint32_t op_268(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_268(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_absf(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     uint32_t sv = ext_to_single(R[op->o[2].reg]);
     uint32_t a7 = ea_ind(m, &op->o[3]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[1].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_268(Machine *m, const Op *op, uint32_t pc) { return opk_268(m, op, pc, CTX_ANY); }
+static uint32_t opt_268(Machine *m, const Op *op, uint32_t pc) { return opk_268(m, op, pc, CTX_TIMED); }
 
 /* absi||sti ind reg reg ind (absi) */
-static uint32_t op_269(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_269(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4916,70 +5452,78 @@ static uint32_t op_269(Machine *m, const Op *op, uint32_t pc) {
     nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
     uint32_t sv = (uint32_t)R[op->o[2].reg];
     uint32_t a9 = ea_ind(m, &op->o[3]);
-    WR(a9, sv);
+    WRK(a9, sv);
     R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_269(Machine *m, const Op *op, uint32_t pc) { return opk_269(m, op, pc, CTX_ANY); }
+static uint32_t opt_269(Machine *m, const Op *op, uint32_t pc) { return opk_269(m, op, pc, CTX_TIMED); }
 
 /* fix||sti ind reg reg ind (fix) */
-static uint32_t op_270(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_270(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr = fp_fix(f3);
     uint32_t sv = (uint32_t)R[op->o[2].reg];
     uint32_t a4 = ea_ind(m, &op->o[3]);
-    WR(a4, sv);
+    WRK(a4, sv);
     R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | ((uint32_t)fr.v);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
     return nxt;
 }
+static uint32_t op_270(Machine *m, const Op *op, uint32_t pc) { return opk_270(m, op, pc, CTX_ANY); }
+static uint32_t opt_270(Machine *m, const Op *op, uint32_t pc) { return opk_270(m, op, pc, CTX_TIMED); }
 
 /* float||stf ind reg reg ind (float) */
-static uint32_t op_271(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_271(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     fres fr = fp_float(m2);
     uint32_t sv = ext_to_single(R[op->o[2].reg]);
     uint32_t a3 = ea_ind(m, &op->o[3]);
-    WR(a3, sv);
+    WRK(a3, sv);
     R[op->o[1].reg] = fr.v;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(fr.f & 0x1e) | ((uint64_t)(fr.f & 2) << 4) | ((uint64_t)(fr.f & 16) << 2);
     return nxt;
 }
+static uint32_t op_271(Machine *m, const Op *op, uint32_t pc) { return opk_271(m, op, pc, CTX_ANY); }
+static uint32_t opt_271(Machine *m, const Op *op, uint32_t pc) { return opk_271(m, op, pc, CTX_TIMED); }
 
 /* ldf||stf ind reg reg ind (ldf) */
-static uint32_t op_272(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_272(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6; fr6.v = f3; fr6.f = ldf_flags(fr6.v);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     uint32_t sv = ext_to_single(R[op->o[2].reg]);
     uint32_t a7 = ea_ind(m, &op->o[3]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[1].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_272(Machine *m, const Op *op, uint32_t pc) { return opk_272(m, op, pc, CTX_ANY); }
+static uint32_t opt_272(Machine *m, const Op *op, uint32_t pc) { return opk_272(m, op, pc, CTX_TIMED); }
 
 /* ldi||sti ind reg reg ind (ldi) */
-static uint32_t op_273(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_273(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -4989,37 +5533,41 @@ static uint32_t op_273(Machine *m, const Op *op, uint32_t pc) {
     nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
     uint32_t sv = (uint32_t)R[op->o[2].reg];
     uint32_t a7 = ea_ind(m, &op->o[3]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_273(Machine *m, const Op *op, uint32_t pc) { return opk_273(m, op, pc, CTX_ANY); }
+static uint32_t opt_273(Machine *m, const Op *op, uint32_t pc) { return opk_273(m, op, pc, CTX_TIMED); }
 
 /* negf||stf ind reg reg ind (negf) */
-static uint32_t op_274(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_274(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_negf(&m->fs, f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     uint32_t sv = ext_to_single(R[op->o[2].reg]);
     uint32_t a7 = ea_ind(m, &op->o[3]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[1].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_274(Machine *m, const Op *op, uint32_t pc) { return opk_274(m, op, pc, CTX_ANY); }
+static uint32_t opt_274(Machine *m, const Op *op, uint32_t pc) { return opk_274(m, op, pc, CTX_TIMED); }
 
 /* negi||sti ind reg reg ind (negi) */
-static uint32_t op_275(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_275(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -5036,19 +5584,21 @@ static uint32_t op_275(Machine *m, const Op *op, uint32_t pc) {
     nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
     uint32_t sv = (uint32_t)R[op->o[2].reg];
     uint32_t a10 = ea_ind(m, &op->o[3]);
-    WR(a10, sv);
+    WRK(a10, sv);
     R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_275(Machine *m, const Op *op, uint32_t pc) { return opk_275(m, op, pc, CTX_ANY); }
+static uint32_t opt_275(Machine *m, const Op *op, uint32_t pc) { return opk_275(m, op, pc, CTX_TIMED); }
 
 /* not||sti ind reg reg ind (not) */
-static uint32_t op_276(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_276(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = 0;
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -5058,37 +5608,41 @@ static uint32_t op_276(Machine *m, const Op *op, uint32_t pc) {
     nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
     uint32_t sv = (uint32_t)R[op->o[2].reg];
     uint32_t a7 = ea_ind(m, &op->o[3]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_276(Machine *m, const Op *op, uint32_t pc) { return opk_276(m, op, pc, CTX_ANY); }
+static uint32_t opt_276(Machine *m, const Op *op, uint32_t pc) { return opk_276(m, op, pc, CTX_TIMED); }
 
 /* addf3||stf ind reg reg reg ind (addf3) */
-static uint32_t op_277(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_277(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_addf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     uint32_t sv = ext_to_single(R[op->o[3].reg]);
     uint32_t a7 = ea_ind(m, &op->o[4]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[2].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_277(Machine *m, const Op *op, uint32_t pc) { return opk_277(m, op, pc, CTX_ANY); }
+static uint32_t opt_277(Machine *m, const Op *op, uint32_t pc) { return opk_277(m, op, pc, CTX_TIMED); }
 
 /* addi3||sti ind reg reg reg ind (addi3) */
-static uint32_t op_278(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_278(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -5105,19 +5659,21 @@ static uint32_t op_278(Machine *m, const Op *op, uint32_t pc) {
     nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a10 = ea_ind(m, &op->o[4]);
-    WR(a10, sv);
+    WRK(a10, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_278(Machine *m, const Op *op, uint32_t pc) { return opk_278(m, op, pc, CTX_ANY); }
+static uint32_t opt_278(Machine *m, const Op *op, uint32_t pc) { return opk_278(m, op, pc, CTX_TIMED); }
 
 /* and3||sti ind reg reg reg ind (and3) */
-static uint32_t op_279(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_279(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -5127,37 +5683,41 @@ static uint32_t op_279(Machine *m, const Op *op, uint32_t pc) {
     nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a7 = ea_ind(m, &op->o[4]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_279(Machine *m, const Op *op, uint32_t pc) { return opk_279(m, op, pc, CTX_ANY); }
+static uint32_t opt_279(Machine *m, const Op *op, uint32_t pc) { return opk_279(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||stf ind reg reg reg ind (mpyf3) */
-static uint32_t op_280(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_280(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_mpyf(&m->fs, R[op->o[1].reg], f3);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     uint32_t sv = ext_to_single(R[op->o[3].reg]);
     uint32_t a7 = ea_ind(m, &op->o[4]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[2].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_280(Machine *m, const Op *op, uint32_t pc) { return opk_280(m, op, pc, CTX_ANY); }
+static uint32_t opt_280(Machine *m, const Op *op, uint32_t pc) { return opk_280(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||sti ind reg reg reg ind (mpyi3) */
-static uint32_t op_281(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_281(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -5172,19 +5732,21 @@ static uint32_t op_281(Machine *m, const Op *op, uint32_t pc) {
     nf4 = v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a9 = ea_ind(m, &op->o[4]);
-    WR(a9, sv);
+    WRK(a9, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_281(Machine *m, const Op *op, uint32_t pc) { return opk_281(m, op, pc, CTX_ANY); }
+static uint32_t opt_281(Machine *m, const Op *op, uint32_t pc) { return opk_281(m, op, pc, CTX_TIMED); }
 
 /* or3||sti ind reg reg reg ind (or3) */
-static uint32_t op_282(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_282(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -5194,19 +5756,21 @@ static uint32_t op_282(Machine *m, const Op *op, uint32_t pc) {
     nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a7 = ea_ind(m, &op->o[4]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_282(Machine *m, const Op *op, uint32_t pc) { return opk_282(m, op, pc, CTX_ANY); }
+static uint32_t opt_282(Machine *m, const Op *op, uint32_t pc) { return opk_282(m, op, pc, CTX_TIMED); }
 
 /* xor3||sti ind reg reg reg ind (xor3) */
-static uint32_t op_283(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_283(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = ((uint32_t)R[op->o[1].reg]);
     uint32_t y6 = m2;
     (void)x5; (void)y6;
@@ -5216,19 +5780,21 @@ static uint32_t op_283(Machine *m, const Op *op, uint32_t pc) {
     nf4 = ((res3 == 0) << 2 | (res3 >> 31) << 3);
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a7 = ea_ind(m, &op->o[4]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_283(Machine *m, const Op *op, uint32_t pc) { return opk_283(m, op, pc, CTX_ANY); }
+static uint32_t opt_283(Machine *m, const Op *op, uint32_t pc) { return opk_283(m, op, pc, CTX_TIMED); }
 
 /* ash3||sti reg ind reg reg ind (ash3) */
-static uint32_t op_284(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_284(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -5239,19 +5805,21 @@ static uint32_t op_284(Machine *m, const Op *op, uint32_t pc) {
     nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a9 = ea_ind(m, &op->o[4]);
-    WR(a9, sv);
+    WRK(a9, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_284(Machine *m, const Op *op, uint32_t pc) { return opk_284(m, op, pc, CTX_ANY); }
+static uint32_t opt_284(Machine *m, const Op *op, uint32_t pc) { return opk_284(m, op, pc, CTX_TIMED); }
 
 /* lsh3||sti reg ind reg reg ind (lsh3) */
-static uint32_t op_285(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_285(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -5262,37 +5830,41 @@ static uint32_t op_285(Machine *m, const Op *op, uint32_t pc) {
     nf4 = c7 | v8 << 1 | ((res3 == 0) << 2 | (res3 >> 31) << 3);
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a9 = ea_ind(m, &op->o[4]);
-    WR(a9, sv);
+    WRK(a9, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_285(Machine *m, const Op *op, uint32_t pc) { return opk_285(m, op, pc, CTX_ANY); }
+static uint32_t opt_285(Machine *m, const Op *op, uint32_t pc) { return opk_285(m, op, pc, CTX_TIMED); }
 
 /* subf3||stf reg ind reg reg ind (subf3) */
-static uint32_t op_286(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_286(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     fres fr6 = fp_subf(&m->fs, f3, R[op->o[0].reg]);
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     uint32_t sv = ext_to_single(R[op->o[3].reg]);
     uint32_t a7 = ea_ind(m, &op->o[4]);
-    WR(a7, sv);
+    WRK(a7, sv);
     R[op->o[2].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
     return nxt;
 }
+static uint32_t op_286(Machine *m, const Op *op, uint32_t pc) { return opk_286(m, op, pc, CTX_ANY); }
+static uint32_t opt_286(Machine *m, const Op *op, uint32_t pc) { return opk_286(m, op, pc, CTX_TIMED); }
 
 /* subi3||sti reg ind reg reg ind (subi3) */
-static uint32_t op_287(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_287(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[1]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t x5 = m2;
     uint32_t y6 = ((uint32_t)R[op->o[0].reg]);
     (void)x5; (void)y6;
@@ -5309,82 +5881,92 @@ static uint32_t op_287(Machine *m, const Op *op, uint32_t pc) {
     nf4 = c9 | v8 << 1 | (m->cfg.int_overflow_z_exact ? (t7 == 0) : (res3 == 0)) << 2 | (t7 < 0) << 3;
     uint32_t sv = (uint32_t)R[op->o[3].reg];
     uint32_t a10 = ea_ind(m, &op->o[4]);
-    WR(a10, sv);
+    WRK(a10, sv);
     R[op->o[2].reg] = (R[op->o[2].reg] & 0xFF00000000ULL) | res3;
     R[21] = (R[21] & 0xffffffe0ULL) | (uint64_t)(nf4 & 0x1f) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     return nxt;
 }
+static uint32_t op_287(Machine *m, const Op *op, uint32_t pc) { return opk_287(m, op, pc, CTX_ANY); }
+static uint32_t opt_287(Machine *m, const Op *op, uint32_t pc) { return opk_287(m, op, pc, CTX_TIMED); }
 
 /* stf||stf reg ind reg ind (stf||stf) */
-static uint32_t op_288(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_288(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t v2 = ext_to_single(R[op->o[0].reg]);
     uint32_t v1 = ext_to_single(R[op->o[2].reg]);
     uint32_t a1 = ea_ind(m, &op->o[1]);
     uint32_t a2 = ea_ind(m, &op->o[3]);
-    WR(a1, v2);
-    WR(a2, v1);
+    WRK(a1, v2);
+    WRK(a2, v1);
     return nxt;
 }
+static uint32_t op_288(Machine *m, const Op *op, uint32_t pc) { return opk_288(m, op, pc, CTX_ANY); }
+static uint32_t opt_288(Machine *m, const Op *op, uint32_t pc) { return opk_288(m, op, pc, CTX_TIMED); }
 
 /* sti||sti reg ind reg ind (sti||sti) */
-static uint32_t op_289(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_289(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t v2 = (uint32_t)R[op->o[0].reg];
     uint32_t v1 = (uint32_t)R[op->o[2].reg];
     uint32_t a1 = ea_ind(m, &op->o[1]);
     uint32_t a2 = ea_ind(m, &op->o[3]);
-    WR(a1, v2);
-    WR(a2, v1);
+    WRK(a1, v2);
+    WRK(a2, v1);
     return nxt;
 }
+static uint32_t op_289(Machine *m, const Op *op, uint32_t pc) { return opk_289(m, op, pc, CTX_ANY); }
+static uint32_t opt_289(Machine *m, const Op *op, uint32_t pc) { return opk_289(m, op, pc, CTX_TIMED); }
 
 /* ldf||ldf ind reg ind reg (ldf||ldf) */
-static uint32_t op_290(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_290(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
     uint32_t a2 = ea_ind(m, &op->o[2]);
-    uint32_t m3 = RD(a1);
-    uint32_t m4 = RD(a2);
+    uint32_t m3 = RDK(a1);
+    uint32_t m4 = RDK(a2);
     R[op->o[1].reg] = single_to_ext(m3);
     R[op->o[3].reg] = single_to_ext(m4);
     uint32_t nf = ldf_flags(R[op->o[3].reg]);
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_290(Machine *m, const Op *op, uint32_t pc) { return opk_290(m, op, pc, CTX_ANY); }
+static uint32_t opt_290(Machine *m, const Op *op, uint32_t pc) { return opk_290(m, op, pc, CTX_TIMED); }
 
 /* ldi||ldi ind reg ind reg (ldi||ldi) */
-static uint32_t op_291(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_291(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
     uint32_t a2 = ea_ind(m, &op->o[2]);
-    uint32_t m3 = RD(a1);
-    uint32_t m4 = RD(a2);
+    uint32_t m3 = RDK(a1);
+    uint32_t m4 = RDK(a2);
     R[op->o[1].reg] = (R[op->o[1].reg] & 0xFF00000000ULL) | m3;
     R[op->o[3].reg] = (R[op->o[3].reg] & 0xFF00000000ULL) | m4;
     uint32_t nf = (m4 == 0) << 2 | (m4 >> 31) << 3;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_291(Machine *m, const Op *op, uint32_t pc) { return opk_291(m, op, pc, CTX_ANY); }
+static uint32_t opt_291(Machine *m, const Op *op, uint32_t pc) { return opk_291(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||addf3 ind ind reg reg reg reg (mpyf3||addf3) */
-static uint32_t op_292(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_292(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[1]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, f3, f6);
     fres fs = fp_addf(&m->fs, R[op->o[4].reg], R[op->o[3].reg]);
@@ -5394,17 +5976,19 @@ static uint32_t op_292(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_292(Machine *m, const Op *op, uint32_t pc) { return opk_292(m, op, pc, CTX_ANY); }
+static uint32_t opt_292(Machine *m, const Op *op, uint32_t pc) { return opk_292(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||addf3 ind reg reg reg ind reg (mpyf3||addf3) */
-static uint32_t op_293(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_293(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[4]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
     fres fs = fp_addf(&m->fs, f6, R[op->o[3].reg]);
@@ -5414,17 +5998,19 @@ static uint32_t op_293(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_293(Machine *m, const Op *op, uint32_t pc) { return opk_293(m, op, pc, CTX_ANY); }
+static uint32_t opt_293(Machine *m, const Op *op, uint32_t pc) { return opk_293(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||addf3 reg reg reg ind ind reg (mpyf3||addf3) */
-static uint32_t op_294(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_294(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[3]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[4]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
     fres fs = fp_addf(&m->fs, f6, f3);
@@ -5434,17 +6020,19 @@ static uint32_t op_294(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_294(Machine *m, const Op *op, uint32_t pc) { return opk_294(m, op, pc, CTX_ANY); }
+static uint32_t opt_294(Machine *m, const Op *op, uint32_t pc) { return opk_294(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||addf3 ind reg reg ind reg reg (mpyf3||addf3) */
-static uint32_t op_295(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_295(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[3]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
     fres fs = fp_addf(&m->fs, R[op->o[4].reg], f6);
@@ -5454,17 +6042,19 @@ static uint32_t op_295(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_295(Machine *m, const Op *op, uint32_t pc) { return opk_295(m, op, pc, CTX_ANY); }
+static uint32_t opt_295(Machine *m, const Op *op, uint32_t pc) { return opk_295(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||subf3 ind ind reg reg reg reg (mpyf3||subf3) */
-static uint32_t op_296(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_296(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[1]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, f3, f6);
     fres fs = fp_subf(&m->fs, R[op->o[4].reg], R[op->o[3].reg]);
@@ -5474,17 +6064,19 @@ static uint32_t op_296(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_296(Machine *m, const Op *op, uint32_t pc) { return opk_296(m, op, pc, CTX_ANY); }
+static uint32_t opt_296(Machine *m, const Op *op, uint32_t pc) { return opk_296(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||subf3 ind reg reg reg ind reg (mpyf3||subf3) */
-static uint32_t op_297(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_297(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[4]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
     fres fs = fp_subf(&m->fs, f6, R[op->o[3].reg]);
@@ -5494,17 +6086,19 @@ static uint32_t op_297(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_297(Machine *m, const Op *op, uint32_t pc) { return opk_297(m, op, pc, CTX_ANY); }
+static uint32_t opt_297(Machine *m, const Op *op, uint32_t pc) { return opk_297(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||subf3 reg reg reg ind ind reg (mpyf3||subf3) */
-static uint32_t op_298(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_298(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[3]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[4]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, R[op->o[0].reg], R[op->o[1].reg]);
     fres fs = fp_subf(&m->fs, f6, f3);
@@ -5514,17 +6108,19 @@ static uint32_t op_298(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_298(Machine *m, const Op *op, uint32_t pc) { return opk_298(m, op, pc, CTX_ANY); }
+static uint32_t opt_298(Machine *m, const Op *op, uint32_t pc) { return opk_298(m, op, pc, CTX_TIMED); }
 
 /* mpyf3||subf3 ind reg reg ind reg reg (mpyf3||subf3) */
-static uint32_t op_299(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_299(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint64_t f3 = single_to_ext(m2);
     uint32_t a4 = ea_ind(m, &op->o[3]);
-    uint32_t m5 = RD(a4);
+    uint32_t m5 = RDK(a4);
     uint64_t f6 = single_to_ext(m5);
     fres fm = fp_mpyf(&m->fs, f3, R[op->o[1].reg]);
     fres fs = fp_subf(&m->fs, R[op->o[4].reg], f6);
@@ -5534,16 +6130,18 @@ static uint32_t op_299(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_299(Machine *m, const Op *op, uint32_t pc) { return opk_299(m, op, pc, CTX_ANY); }
+static uint32_t opt_299(Machine *m, const Op *op, uint32_t pc) { return opk_299(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||addi3 ind ind reg reg reg reg (mpyi3||addi3) */
-static uint32_t op_300(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_300(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[1]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -5576,16 +6174,18 @@ static uint32_t op_300(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_300(Machine *m, const Op *op, uint32_t pc) { return opk_300(m, op, pc, CTX_ANY); }
+static uint32_t opt_300(Machine *m, const Op *op, uint32_t pc) { return opk_300(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||addi3 ind reg reg reg ind reg (mpyi3||addi3) */
-static uint32_t op_301(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_301(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[4]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
     (void)x7; (void)y8;
@@ -5618,16 +6218,18 @@ static uint32_t op_301(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_301(Machine *m, const Op *op, uint32_t pc) { return opk_301(m, op, pc, CTX_ANY); }
+static uint32_t opt_301(Machine *m, const Op *op, uint32_t pc) { return opk_301(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||addi3 reg reg reg ind ind reg (mpyi3||addi3) */
-static uint32_t op_302(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_302(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[3]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[4]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
     (void)x7; (void)y8;
@@ -5660,16 +6262,18 @@ static uint32_t op_302(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_302(Machine *m, const Op *op, uint32_t pc) { return opk_302(m, op, pc, CTX_ANY); }
+static uint32_t opt_302(Machine *m, const Op *op, uint32_t pc) { return opk_302(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||addi3 ind reg reg ind reg reg (mpyi3||addi3) */
-static uint32_t op_303(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_303(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[3]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
     (void)x7; (void)y8;
@@ -5702,16 +6306,18 @@ static uint32_t op_303(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_303(Machine *m, const Op *op, uint32_t pc) { return opk_303(m, op, pc, CTX_ANY); }
+static uint32_t opt_303(Machine *m, const Op *op, uint32_t pc) { return opk_303(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||subi3 ind ind reg reg reg reg (mpyi3||subi3) */
-static uint32_t op_304(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_304(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[1]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = m4;
     (void)x7; (void)y8;
@@ -5744,16 +6350,18 @@ static uint32_t op_304(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_304(Machine *m, const Op *op, uint32_t pc) { return opk_304(m, op, pc, CTX_ANY); }
+static uint32_t opt_304(Machine *m, const Op *op, uint32_t pc) { return opk_304(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||subi3 ind reg reg reg ind reg (mpyi3||subi3) */
-static uint32_t op_305(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_305(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[4]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
     (void)x7; (void)y8;
@@ -5786,16 +6394,18 @@ static uint32_t op_305(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_305(Machine *m, const Op *op, uint32_t pc) { return opk_305(m, op, pc, CTX_ANY); }
+static uint32_t opt_305(Machine *m, const Op *op, uint32_t pc) { return opk_305(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||subi3 reg reg reg ind ind reg (mpyi3||subi3) */
-static uint32_t op_306(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_306(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[3]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[4]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = ((uint32_t)R[op->o[0].reg]);
     uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
     (void)x7; (void)y8;
@@ -5828,16 +6438,18 @@ static uint32_t op_306(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_306(Machine *m, const Op *op, uint32_t pc) { return opk_306(m, op, pc, CTX_ANY); }
+static uint32_t opt_306(Machine *m, const Op *op, uint32_t pc) { return opk_306(m, op, pc, CTX_TIMED); }
 
 /* mpyi3||subi3 ind reg reg ind reg reg (mpyi3||subi3) */
-static uint32_t op_307(Machine *m, const Op *op, uint32_t pc) {
+static inline __attribute__((always_inline)) uint32_t opk_307(Machine *m, const Op *op, uint32_t pc, const int ctx_) {
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
-    (void)R; (void)nxt; (void)pc;
+    (void)R; (void)nxt; (void)pc; (void)ctx_;
     uint32_t a1 = ea_ind(m, &op->o[0]);
-    uint32_t m2 = RD(a1);
+    uint32_t m2 = RDK(a1);
     uint32_t a3 = ea_ind(m, &op->o[3]);
-    uint32_t m4 = RD(a3);
+    uint32_t m4 = RDK(a3);
     uint32_t x7 = m2;
     uint32_t y8 = ((uint32_t)R[op->o[1].reg]);
     (void)x7; (void)y8;
@@ -5870,6 +6482,8 @@ static uint32_t op_307(Machine *m, const Op *op, uint32_t pc) {
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf & 0x1e) | ((uint64_t)(nf & 2) << 4) | ((uint64_t)(nf & 16) << 2);
     return nxt;
 }
+static uint32_t op_307(Machine *m, const Op *op, uint32_t pc) { return opk_307(m, op, pc, CTX_ANY); }
+static uint32_t opt_307(Machine *m, const Op *op, uint32_t pc) { return opk_307(m, op, pc, CTX_TIMED); }
 
 static const OpFn OP_FN[C31_NUM_HANDLERS + 1] = {
     op_illegal,
@@ -6183,7 +6797,324 @@ static const OpFn OP_FN[C31_NUM_HANDLERS + 1] = {
     op_illegal,
 };
 
+static const OpFn OP_FN_TIMED[C31_NUM_HANDLERS + 1] = {
+    op_illegal,
+    opt_1,
+    opt_2,
+    opt_3,
+    opt_4,
+    opt_5,
+    opt_6,
+    opt_7,
+    opt_8,
+    opt_9,
+    opt_10,
+    opt_11,
+    opt_12,
+    opt_13,
+    opt_14,
+    opt_15,
+    opt_16,
+    opt_17,
+    opt_18,
+    opt_19,
+    opt_20,
+    opt_21,
+    opt_22,
+    opt_23,
+    opt_24,
+    opt_25,
+    opt_26,
+    opt_27,
+    opt_28,
+    opt_29,
+    opt_30,
+    opt_31,
+    opt_32,
+    opt_33,
+    opt_34,
+    opt_35,
+    opt_36,
+    opt_37,
+    opt_38,
+    opt_39,
+    opt_40,
+    opt_41,
+    opt_42,
+    opt_43,
+    opt_44,
+    opt_45,
+    opt_46,
+    opt_47,
+    opt_48,
+    opt_49,
+    opt_50,
+    opt_51,
+    opt_52,
+    opt_53,
+    opt_54,
+    opt_55,
+    opt_56,
+    opt_57,
+    opt_58,
+    opt_59,
+    opt_60,
+    opt_61,
+    opt_62,
+    opt_63,
+    opt_64,
+    opt_65,
+    opt_66,
+    opt_67,
+    opt_68,
+    opt_69,
+    opt_70,
+    opt_71,
+    opt_72,
+    opt_73,
+    opt_74,
+    opt_75,
+    opt_76,
+    opt_77,
+    opt_78,
+    opt_79,
+    opt_80,
+    opt_81,
+    opt_82,
+    opt_83,
+    opt_84,
+    opt_85,
+    opt_86,
+    opt_87,
+    opt_88,
+    opt_89,
+    opt_90,
+    opt_91,
+    opt_92,
+    opt_93,
+    opt_94,
+    opt_95,
+    opt_96,
+    opt_97,
+    opt_98,
+    opt_99,
+    opt_100,
+    opt_101,
+    opt_102,
+    opt_103,
+    opt_104,
+    opt_105,
+    opt_106,
+    opt_107,
+    opt_108,
+    opt_109,
+    opt_110,
+    opt_111,
+    opt_112,
+    opt_113,
+    opt_114,
+    opt_115,
+    opt_116,
+    opt_117,
+    opt_118,
+    opt_119,
+    opt_120,
+    opt_121,
+    opt_122,
+    opt_123,
+    opt_124,
+    opt_125,
+    opt_126,
+    opt_127,
+    opt_128,
+    opt_129,
+    opt_130,
+    opt_131,
+    opt_132,
+    opt_133,
+    opt_134,
+    opt_135,
+    opt_136,
+    opt_137,
+    opt_138,
+    opt_139,
+    opt_140,
+    opt_141,
+    opt_142,
+    opt_143,
+    opt_144,
+    opt_145,
+    opt_146,
+    opt_147,
+    opt_148,
+    opt_149,
+    opt_150,
+    opt_151,
+    opt_152,
+    opt_153,
+    opt_154,
+    opt_155,
+    opt_156,
+    opt_157,
+    opt_158,
+    opt_159,
+    opt_160,
+    opt_161,
+    opt_162,
+    opt_163,
+    opt_164,
+    opt_165,
+    opt_166,
+    opt_167,
+    opt_168,
+    opt_169,
+    opt_170,
+    opt_171,
+    opt_172,
+    opt_173,
+    opt_174,
+    opt_175,
+    opt_176,
+    opt_177,
+    opt_178,
+    opt_179,
+    opt_180,
+    opt_181,
+    opt_182,
+    opt_183,
+    opt_184,
+    opt_185,
+    opt_186,
+    opt_187,
+    opt_188,
+    opt_189,
+    opt_190,
+    opt_191,
+    opt_192,
+    opt_193,
+    opt_194,
+    opt_195,
+    opt_196,
+    opt_197,
+    opt_198,
+    opt_199,
+    opt_200,
+    opt_201,
+    opt_202,
+    opt_203,
+    opt_204,
+    opt_205,
+    opt_206,
+    opt_207,
+    opt_208,
+    opt_209,
+    opt_210,
+    opt_211,
+    opt_212,
+    opt_213,
+    opt_214,
+    opt_215,
+    opt_216,
+    opt_217,
+    opt_218,
+    opt_219,
+    opt_220,
+    opt_221,
+    opt_222,
+    opt_223,
+    opt_224,
+    opt_225,
+    opt_226,
+    opt_227,
+    opt_228,
+    opt_229,
+    opt_230,
+    opt_231,
+    opt_232,
+    opt_233,
+    opt_234,
+    opt_235,
+    opt_236,
+    opt_237,
+    opt_238,
+    opt_239,
+    opt_240,
+    opt_241,
+    opt_242,
+    opt_243,
+    opt_244,
+    opt_245,
+    opt_246,
+    opt_247,
+    opt_248,
+    opt_249,
+    opt_250,
+    opt_251,
+    opt_252,
+    opt_253,
+    opt_254,
+    opt_255,
+    opt_256,
+    opt_257,
+    opt_258,
+    opt_259,
+    opt_260,
+    opt_261,
+    opt_262,
+    opt_263,
+    opt_264,
+    opt_265,
+    opt_266,
+    opt_267,
+    opt_268,
+    opt_269,
+    opt_270,
+    opt_271,
+    opt_272,
+    opt_273,
+    opt_274,
+    opt_275,
+    opt_276,
+    opt_277,
+    opt_278,
+    opt_279,
+    opt_280,
+    opt_281,
+    opt_282,
+    opt_283,
+    opt_284,
+    opt_285,
+    opt_286,
+    opt_287,
+    opt_288,
+    opt_289,
+    opt_290,
+    opt_291,
+    opt_292,
+    opt_293,
+    opt_294,
+    opt_295,
+    opt_296,
+    opt_297,
+    opt_298,
+    opt_299,
+    opt_300,
+    opt_301,
+    opt_302,
+    opt_303,
+    opt_304,
+    opt_305,
+    opt_306,
+    opt_307,
+    op_illegal,
+};
+
 /* op->h is within the table: the predecoders store at most C31_NUM_HANDLERS (illegal) */
 static inline __attribute__((always_inline)) uint32_t exec_op(Machine *m, const Op *op, uint32_t pc) {
     return OP_FN[op->h](m, op, pc);
+}
+
+/* exec_op with the timing model on and the access log off (CTX_TIMED) */
+static inline __attribute__((always_inline)) uint32_t exec_op_timed(Machine *m, const Op *op, uint32_t pc) {
+    return OP_FN_TIMED[op->h](m, op, pc);
 }

@@ -865,8 +865,8 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
     int pre = 0;
     /* every placement below keeps t->ee == cyc (an instruction's cycles are its ee's advance) */
     if (t->ee != cyc) timing_sync(t, cyc);
+    uint32_t pc = m->pc;
     while (cyc < m->limit) {
-        uint32_t pc = m->pc;
         uint32_t pg = pc >> PAGE_BITS;
         if (__builtin_expect(pg != pcache->pg, 0)) {
             Op *d = m->dpage[pg];
@@ -979,7 +979,11 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         cyc += c;
         m->cycles = cyc;
         m->instructions++;
+        /* RUN_TAIL when it has nothing to do: not the block's end, no call for attention (which
+         * an IDLE always makes) and the loop goes on */
+        if (__builtin_expect(pc != re_ && cyc < m->limit, 1)) { m->pc = pc = npc; continue; }
         RUN_TAIL(m, op, pc, npc, re_, cyc, c);
+        pc = m->pc;
     }
     m->nacc = 0;
     *cycp = cyc; *insp = m->instructions; *rep = re_;

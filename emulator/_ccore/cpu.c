@@ -205,25 +205,28 @@ static __attribute__((noinline)) int tinfo_slow(Machine *m, uint32_t a) {
     return info;
 }
 
-static inline __attribute__((always_inline)) void note(Machine *m, uint32_t a, int kind) {
-    int ti = tinfo(m, a);
-    if (ti >= 0 && m->nacc < 16) {
-        Access *x = &m->acc[m->nacc++];
-        x->addr = a; x->kind = (uint8_t)kind; x->wait = (int16_t)(ti >> 1); x->external = (uint8_t)(ti & 1);
-    }
-}
-
 /* the access context of a handler's memory accesses (gen_ops.h RDK/WRK): CTX_ANY tests the timing
  * model (m->timed) and the access log (m->log_accesses) at each access; CTX_TIMED knows the model
  * on and the log off (the external-fetch run, steady_run: the timed lean loop's, which runs only
  * without the access log) */
 enum { CTX_ANY = 0, CTX_TIMED = 1 };
 
+/* CTX_TIMED: the external-fetch run starts each instruction at nacc 1 and a handler makes at most
+ * two accesses (a parallel pair; gen_ops.h), so the record has room (trap's two more test it) */
+static inline __attribute__((always_inline)) void note(Machine *m, uint32_t a, int kind,
+                                                       const int ctx) {
+    int ti = tinfo(m, a);
+    if (ti >= 0 && (ctx == CTX_TIMED || m->nacc < 16)) {
+        Access *x = &m->acc[m->nacc++];
+        x->addr = a; x->kind = (uint8_t)kind; x->wait = (int16_t)(ti >> 1); x->external = (uint8_t)(ti & 1);
+    }
+}
+
 static inline __attribute__((always_inline)) uint32_t RD_(Machine *m, uint32_t a, const int ctx) {
     uint32_t *p = m->rpage[a >> PAGE_BITS];
     int logged = ctx == CTX_TIMED ? 0 : m->log_accesses;
     uint32_t v = (p && !logged) ? p[a & PAGE_MASK] : bus_read(m, a);
-    if (ctx == CTX_TIMED || m->timed) note(m, a, ACC_READ);
+    if (ctx == CTX_TIMED || m->timed) note(m, a, ACC_READ, ctx);
     return v;
 }
 
@@ -233,7 +236,7 @@ static inline __attribute__((always_inline)) void WR_(Machine *m, uint32_t a, ui
     int logged = ctx == CTX_TIMED ? 0 : m->log_accesses;
     if (p && !logged) { p[a & PAGE_MASK] = v; invalidate_op(m, a); }
     else bus_write(m, a, v);
-    if (ctx == CTX_TIMED || m->timed) note(m, a, ACC_WRITE);
+    if (ctx == CTX_TIMED || m->timed) note(m, a, ACC_WRITE, ctx);
 }
 
 #define RD(a) RD_(m, (a), CTX_ANY)
@@ -883,8 +886,8 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         int nd = m->nacc - 1;
         int flush = 0, base = op->tbase;
         if (op->flags & OPF_FLUSH) {    /* an untaken one does not flush unless set so */
-            flush = npc != ((pc + 1) & 0xFFFFFFFFu) || ubf;
-            if (!flush) base = 1;
+            if (npc != pc + 1 || ubf) flush = 1;
+            else base = 1;
         }
         int w = t->wtab[pcache->wi];
         int64_t c = -1;
@@ -940,6 +943,7 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
                     t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_WAIT] += w;
                     m->steady_block_taken++;
                     c = w + base;
+                    goto timed;
                 }
             }
         }
@@ -967,6 +971,7 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
             x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;
             c = timing_cost(t, op, m->acc, m->nacc, npc != ((pc + 1) & 0xFFFFFFFFu), tried);
         }
+    timed:
         if (profiling) {
             uint64_t *pp = pcache->prof;
             if (__builtin_expect(!pp, 0)) {

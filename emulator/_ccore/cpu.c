@@ -266,29 +266,32 @@ static inline uint64_t bitrev(uint64_t x, uint64_t ir0) {
 
 #define UPD(n, expr) (R[n] = (R[n] & 0xFF000000u) | ((uint64_t)(expr) & 0xFFFFFFu))
 
+/* the eight modifications with one displacement d (modes 0-7 the field's, 8-15 IR0, 16-23 IR1:
+ * emulator.isa INDIRECT_MODES) */
+#define EA_MODS(k, d)                                                                             \
+    case (k) + 0: return (uint32_t)((R[n] + (d)) & 0xFFFFFF);                                     \
+    case (k) + 1: return (uint32_t)((R[n] - (d)) & 0xFFFFFF);                                     \
+    case (k) + 2: UPD(n, R[n] + (d)); return (uint32_t)(R[n] & 0xFFFFFF);                         \
+    case (k) + 3: UPD(n, R[n] - (d)); return (uint32_t)(R[n] & 0xFFFFFF);                         \
+    case (k) + 4: a = (uint32_t)(R[n] & 0xFFFFFF); UPD(n, R[n] + (d)); return a;                  \
+    case (k) + 5: a = (uint32_t)(R[n] & 0xFFFFFF); UPD(n, R[n] - (d)); return a;                  \
+    case (k) + 6: a = (uint32_t)(R[n] & 0xFFFFFF); R[n] = circ(m, R[n], (int64_t)(d)); return a;  \
+    case (k) + 7: a = (uint32_t)(R[n] & 0xFFFFFF); R[n] = circ(m, R[n], -(int64_t)(d)); return a;
+
 static inline __attribute__((always_inline)) uint32_t ea_ind(Machine *m, const Opnd *o) {
     uint64_t *R = m->r;
     int n = 8 + o->ar;
-    int md = o->mode;
-    uint64_t d;
-    if (md < 8) d = o->disp;
-    else if (md < 16) d = R[17];
-    else d = R[18];
     uint32_t a;
-    switch (md < 0x18 ? (md & 7) : md) {
-    case 0: return (uint32_t)((R[n] + d) & 0xFFFFFF);
-    case 1: return (uint32_t)((R[n] - d) & 0xFFFFFF);
-    case 2: UPD(n, R[n] + d); return (uint32_t)(R[n] & 0xFFFFFF);
-    case 3: UPD(n, R[n] - d); return (uint32_t)(R[n] & 0xFFFFFF);
-    case 4: a = (uint32_t)(R[n] & 0xFFFFFF); UPD(n, R[n] + d); return a;
-    case 5: a = (uint32_t)(R[n] & 0xFFFFFF); UPD(n, R[n] - d); return a;
-    case 6: a = (uint32_t)(R[n] & 0xFFFFFF); R[n] = circ(m, R[n], (int64_t)d); return a;
-    case 7: a = (uint32_t)(R[n] & 0xFFFFFF); R[n] = circ(m, R[n], -(int64_t)d); return a;
+    switch (o->mode) {              /* one case per mode: its displacement known there */
+    EA_MODS(0, (uint64_t)o->disp)
+    EA_MODS(8, R[17])
+    EA_MODS(16, R[18])
     case 0x18: return (uint32_t)(R[n] & 0xFFFFFF);
     case 0x19: a = (uint32_t)(R[n] & 0xFFFFFF); R[n] = bitrev(R[n], R[17]); return a;
     }
     return 0;
 }
+#undef EA_MODS
 
 /* ---- integer shifts (emulator.cpu _ash/_lsh) --------------------------------------------- */
 static inline uint32_t int_ash(uint32_t x, int k, uint32_t *c, uint32_t *v) {
@@ -858,6 +861,97 @@ static __attribute__((noinline)) int64_t steady_ext_place(
     return place_finish(t, base, flush, writes, fs + w + 1, r_start, e_start, ee, 0, w + wx);
 }
 
+/* steady_run's timing of the instruction at pc (npc next, nd data accesses at acc[1..], base and
+ * flush as the lean loop decides them): its cycles.  Inlined into three copies, by what is
+ * constant at each (a taken flush, an untaken branch's base 1, no flush). */
+static inline __attribute__((always_inline)) int64_t steady_time(
+        Machine *m, Timing *t, const Op *op, uint32_t pc, uint32_t npc, PageCache *pcache,
+        int64_t cyc, int nd, int base, int flush) {
+    int w = t->wtab[pcache->wi];
+    int64_t c = -1;
+    int tried = 0;
+    if (__builtin_expect(!t->steady, 0)) {
+        if (nd <= 1 && !t->cache.enabled) {
+            /* as the lean loop: the steady shape tried, then the full model */
+            tried = 1;
+            timing_window(t);
+            c = timing_steady(t, base, flush, op->uses, op->writes, w, nd ? &m->acc[1] : NULL,
+                              1, 0);
+        }
+    } else if (nd <= 1 && w <= 7 && !t->cache.enabled) {
+        /* timing_steady with t->steady set, fs = ee - 2 = cyc - 2 */
+        if (__builtin_expect(cyc >= t->lo + TL_SIZE / 2 + TL_CHUNK, 0)) timing_window_move(t);
+        int64_t fs = cyc - 2;
+        int uses = op->uses;
+        size_t fi = (size_t)fs & (TL_SIZE - 1);
+        if (!(uses && t->ready[uses] > fs + w + 1) && fi + 8 <= TL_SIZE) {
+            int64_t es = cyc + w + 1;                             /* e_start */
+            int64_t ee = es + base - 1;
+            int r = RES_NONE;
+            int64_t at = 0;
+            int ok = 1;
+            if (nd) {
+                const Access *x = &m->acc[1];
+                if (x->external) {
+                    ok = 0;
+                    if (m->steady_ext && m->steady_place && t->place_one) {
+                        /* the direct placement below, this case's part without searches */
+                        c = steady_ext_place(t, base, flush, op->writes, w, cyc, x);
+                        if (c >= 0) {
+                            t->place_one_taken++; m->steady_place_taken++;
+                            m->steady_ext_taken++;
+                        }
+                    }
+                } else {
+                    r = block_of(x->addr);
+                    at = x->kind == ACC_READ ? es - 1 : es;        /* r_start, e_start */
+                    if (r >= 0 && tl_count(&t->busy[r], at) >= t->capacity[r]) ok = 0;
+                }
+            }
+            if (ok) {
+                uint64_t word;
+                memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
+                word += EXT_FETCH_ONES[w];                     /* the fetch's w + 1 slots */
+                memcpy(t->busy[RES_EXT].cnt + fi, &word, 8);
+                t->ext_hw = fs + w;
+                if (base != 1 && !flush) t->steady = 0;        /* the shape is left */
+                if (r >= 0) tl_add(&t->busy[r], at);
+                t->d_prev = es - 2; t->r_prev = es - 1; t->e_prev = es; t->ee = ee;
+                BaseSplit bs = timing_retire(t, ee, flush, op->writes, base);
+                t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_WAIT] += w;
+                m->steady_block_taken++;
+                c = w + base;
+                return c;
+            }
+        }
+    }
+    if (c < 0 && nd <= 1 && w <= 7 && !t->cache.enabled && t->place_one && m->steady_place) {
+        /* the direct placement: what timing_cost does for this case (timing_place_fx: the
+         * steady shape's second try, which fails wherever the inline one above did, then
+         * timing_place_one), without its dispatch; the device accesses and the one or two
+         * instructions after each, whose fetch waits for the bus */
+        timing_window(t);
+        int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
+        int64_t f0 = ext_fit(t, fs, w + 1);
+        if (f0 >= 0) {
+            c = timing_place_one(t, base, flush, op->uses, op->writes, w, fs, f0,
+                                 nd ? &m->acc[1] : NULL);
+            if (c >= 0) { t->place_one_taken++; m->steady_place_taken++; }
+        }
+        if (c < 0) {                /* timing_cost's last resort, timing_place */
+            Access *x = &m->acc[0];
+            x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;
+            c = timing_place(t, base, flush, op->uses, op->writes, m->acc, m->nacc);
+        }
+    }
+    if (c < 0) {                    /* as the lean loop: the full model */
+        Access *x = &m->acc[0];
+        x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;
+        c = timing_cost(t, op, m->acc, m->nacc, npc != ((pc + 1) & 0xFFFFFFFFu), tried);
+    }
+    return c;
+}
+
 static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t *cycp, int64_t *insp,
                                                              uint32_t *rep, PageCache *pcache,
                                                              const int profiling) {
@@ -884,94 +978,14 @@ static inline __attribute__((always_inline)) int steady_run(Machine *m, int64_t 
         m->nacc = 1;                    /* acc[0] is kept for the fetch, the data follow */
         uint32_t npc = exec_op_timed(m, op, pc);
         int nd = m->nacc - 1;
-        int flush = 0, base = op->tbase;
+        int base = op->tbase;
+        int64_t c;
         if (op->flags & OPF_FLUSH) {    /* an untaken one does not flush unless set so */
-            if (npc != pc + 1 || ubf) flush = 1;
-            else base = 1;
+            if (npc != pc + 1 || ubf) c = steady_time(m, t, op, pc, npc, pcache, cyc, nd, base, 1);
+            else c = steady_time(m, t, op, pc, npc, pcache, cyc, nd, 1, 0);
+        } else {
+            c = steady_time(m, t, op, pc, npc, pcache, cyc, nd, base, 0);
         }
-        int w = t->wtab[pcache->wi];
-        int64_t c = -1;
-        int tried = 0;
-        if (__builtin_expect(!t->steady, 0)) {
-            if (nd <= 1 && !t->cache.enabled) {
-                /* as the lean loop: the steady shape tried, then the full model */
-                tried = 1;
-                timing_window(t);
-                c = timing_steady(t, base, flush, op->uses, op->writes, w, nd ? &m->acc[1] : NULL,
-                                  1, 0);
-            }
-        } else if (nd <= 1 && w <= 7 && !t->cache.enabled) {
-            /* timing_steady with t->steady set, fs = ee - 2 = cyc - 2 */
-            if (__builtin_expect(cyc >= t->lo + TL_SIZE / 2 + TL_CHUNK, 0)) timing_window_move(t);
-            int64_t fs = cyc - 2;
-            int uses = op->uses;
-            size_t fi = (size_t)fs & (TL_SIZE - 1);
-            if (!(uses && t->ready[uses] > fs + w + 1) && fi + 8 <= TL_SIZE) {
-                int64_t es = cyc + w + 1;                             /* e_start */
-                int64_t ee = es + base - 1;
-                int r = RES_NONE;
-                int64_t at = 0;
-                int ok = 1;
-                if (nd) {
-                    const Access *x = &m->acc[1];
-                    if (x->external) {
-                        ok = 0;
-                        if (m->steady_ext && m->steady_place && t->place_one) {
-                            /* the direct placement below, this case's part without searches */
-                            c = steady_ext_place(t, base, flush, op->writes, w, cyc, x);
-                            if (c >= 0) {
-                                t->place_one_taken++; m->steady_place_taken++;
-                                m->steady_ext_taken++;
-                            }
-                        }
-                    } else {
-                        r = block_of(x->addr);
-                        at = x->kind == ACC_READ ? es - 1 : es;        /* r_start, e_start */
-                        if (r >= 0 && tl_count(&t->busy[r], at) >= t->capacity[r]) ok = 0;
-                    }
-                }
-                if (ok) {
-                    uint64_t word;
-                    memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
-                    word += EXT_FETCH_ONES[w];                     /* the fetch's w + 1 slots */
-                    memcpy(t->busy[RES_EXT].cnt + fi, &word, 8);
-                    t->ext_hw = fs + w;
-                    if (base != 1 && !flush) t->steady = 0;        /* the shape is left */
-                    if (r >= 0) tl_add(&t->busy[r], at);
-                    t->d_prev = es - 2; t->r_prev = es - 1; t->e_prev = es; t->ee = ee;
-                    BaseSplit bs = timing_retire(t, ee, flush, op->writes, base);
-                    t->totals[C_BASE] += bs.b; t->totals[C_BRANCH] += bs.br; t->totals[C_WAIT] += w;
-                    m->steady_block_taken++;
-                    c = w + base;
-                    goto timed;
-                }
-            }
-        }
-        if (c < 0 && nd <= 1 && w <= 7 && !t->cache.enabled && t->place_one && m->steady_place) {
-            /* the direct placement: what timing_cost does for this case (timing_place_fx: the
-             * steady shape's second try, which fails wherever the inline one above did, then
-             * timing_place_one), without its dispatch; the device accesses and the one or two
-             * instructions after each, whose fetch waits for the bus */
-            timing_window(t);
-            int64_t fs = t->d_prev > t->fetch_after ? t->d_prev : t->fetch_after;
-            int64_t f0 = ext_fit(t, fs, w + 1);
-            if (f0 >= 0) {
-                c = timing_place_one(t, base, flush, op->uses, op->writes, w, fs, f0,
-                                     nd ? &m->acc[1] : NULL);
-                if (c >= 0) { t->place_one_taken++; m->steady_place_taken++; }
-            }
-            if (c < 0) {                /* timing_cost's last resort, timing_place */
-                Access *x = &m->acc[0];
-                x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;
-                c = timing_place(t, base, flush, op->uses, op->writes, m->acc, m->nacc);
-            }
-        }
-        if (c < 0) {                    /* as the lean loop: the full model */
-            Access *x = &m->acc[0];
-            x->addr = pc; x->kind = ACC_FETCH; x->wait = (int16_t)pcache->wi; x->external = 1;
-            c = timing_cost(t, op, m->acc, m->nacc, npc != ((pc + 1) & 0xFFFFFFFFu), tried);
-        }
-    timed:
         if (profiling) {
             uint64_t *pp = pcache->prof;
             if (__builtin_expect(!pp, 0)) {
@@ -1089,7 +1103,8 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
             m->nacc = 0;
             continue;
         }
-        uint32_t npc = exec_op(m, op, pc);
+        /* timed: the access log is off here (cpu_run) and nacc starts at 1 (CTX_TIMED) */
+        uint32_t npc = timed ? exec_op_timed(m, op, pc) : exec_op(m, op, pc);
         int64_t c;
         if (timed) {
             int nd = m->nacc - 1;       /* data accesses, at acc[1..] */

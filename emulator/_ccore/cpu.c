@@ -801,7 +801,7 @@ static inline int step_one(Machine *m) {
  * otherwise timing_steady, then timing_cost, as the lean loop.  A page or op that is not ready
  * ends the run before executing (the lean loop then does the instruction): it returns 1 then, 0
  * when it stopped after an instruction.  Machine.steady_block 0 turns it off
- * (tests/emulator/test_ccore_steady_block.py compares). */
+ * (tests/emulator/test_ccore_switches.py compares). */
 /* The run loops' tail after the instruction at pc (c cycles, ending at cyc) chose npc: at a block
  * repeat's end (ST.RM, pc == RE, going on in line) RC counts down and the loop goes back to RS
  * while RC stays >= 0, else RM is cleared and re_ forgotten (SPRU031 RPTB; also after a call for
@@ -841,7 +841,7 @@ static const uint64_t EXT_FETCH_ONES[8] = {
  * fs + w + 1 on, so a read's slots start at r_start and a write's at e_start (first fit finds
  * them there); -1 before changing anything when a shape is not covered.  Not inlined: inline,
  * it made the steady loop's own code longer (callgrind).  Machine.steady_ext 0 turns it off
- * (tests/emulator/test_ccore_steady_ext.py compares). */
+ * (tests/emulator/test_ccore_switches.py compares). */
 static __attribute__((noinline)) int64_t steady_ext_place(
         Timing *t, int base, int flush, int writes, int w, int64_t cyc, const Access *x) {
     int64_t fs = cyc - 2;

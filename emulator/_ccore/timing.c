@@ -778,7 +778,7 @@ static inline int64_t timing_cost(Timing *t, const Op *op, const Access *acc, in
  * on (where alloc_slots' first fit takes them).  The same arithmetic as timing_place with f_end = fs; -1 before changing
  * anything when a shape is not covered (an external write, a slot taken, the DMA's slots in the
  * way: timing_place then).  Machine.entry_place 0 turns it off (set_flag "entry_place";
- * tests/emulator/test_ccore_entry_place.py compares). */
+ * tests/emulator/test_ccore_entry_place.py and test_ccore_switches.py compare). */
 static inline __attribute__((always_inline)) int64_t timing_place_entry(
         Timing *t, int base, int flush, int uses, const Access *acc, int nacc) {
     if (nacc > 2) return -1;

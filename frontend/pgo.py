@@ -12,8 +12,8 @@
   5. the new module replaces the plain one.
 The profile changes only how the compiler lays out and inlines the code, never what it computes
 (the sources are the same: the module's source hash is the same).  On this kind of machine it ran
-the board 4-9 % faster in wall time (alternating runs); host instruction counts hardly change, the
-gain is branch layout.  It is an optimisation: without GCC (another compiler, or none), or when
+the board 4-9 % faster in process time (alternating runs) before the run loops were specialised
+by hand, about 2 % after (and 2.4 % fewer host instructions on the 5 s board).  It is an optimisation: without GCC (another compiler, or none), or when
 any step fails, it says so in one line and leaves the plain module, exit status 0.
 `--workload [MODULE]` runs the workload alone (on MODULE, a built extension file, when given) and
 prints its digest."""

@@ -493,9 +493,12 @@ static inline __attribute__((always_inline)) int ext_read_slots(
 }
 
 /* An external read whose slots are free from r_start itself (first fit's first try, where
- * timing_place_fx and timing_place_entry take it): its wait states (or -1), its slots `xn`. */
-static inline __attribute__((always_inline)) int ext_read_free_at(
-        const Timing *t, const Access *x, int64_t r_start, int *xn) {
+ * timing_place_fx and timing_place_entry take it): -1 when they are not, else 0 with its slots
+ * `xn` from `xs` = r_start, its data at `x_end`, the read stage's end `r_end` and the `waits`
+ * counted. */
+static inline __attribute__((always_inline)) int ext_read_at(
+        const Timing *t, const Access *x, int64_t r_start, int *xn, int64_t *xs, int64_t *x_end,
+        int64_t *r_end, int64_t *waits) {
     int wr = x->wait < 32 ? t->wtab[x->wait] : wait_states(t, x->wait);
     *xn = EXT_READ_CYCLES + wr;
     size_t fi = (size_t)r_start & (TL_SIZE - 1);
@@ -506,7 +509,11 @@ static inline __attribute__((always_inline)) int ext_read_free_at(
     uint64_t word;
     memcpy(&word, t->busy[RES_EXT].cnt + fi, 8);
     if (word & (0xFFFFFFFFFFFFFFFFull >> (8 * (8 - *xn)))) return -1;
-    return wr;
+    *xs = r_start;
+    *x_end = r_start + wr;
+    *waits += wr;
+    if (*x_end > *r_end) *r_end = *x_end;
+    return 0;
 }
 
 /* An external write from e_start: its wait states (or -1), its slots `xn` from `xs`, one slot
@@ -663,14 +670,9 @@ static inline __attribute__((always_inline)) int64_t timing_place_fx(
         const Access *x = &acc[i];
         if (x->kind != ACC_READ) continue;
         if (x->external) {             /* its slots free from r_start (first fit's first try) */
-            if (xi >= 0) return -1;
-            int wr = ext_read_free_at(t, x, r_start, &xn);
-            if (wr < 0) return -1;
-            xs = r_start;
-            x_end = xs + wr;
+            if (xi >= 0 || ext_read_at(t, x, r_start, &xn, &xs, &x_end, &r_end, &waits) < 0)
+                return -1;
             xi = i;
-            waits += wr;
-            if (x_end > r_end) r_end = x_end;
             res[i - 1] = RES_EXT;
             continue;
         }
@@ -794,14 +796,9 @@ static inline __attribute__((always_inline)) int64_t timing_place_entry(
         if (x->kind == ACC_FETCH) return -1;
         if (x->kind != ACC_READ) continue;
         if (x->external) {             /* its slots free from r_start (first fit's first try) */
-            if (xi >= 0) return -1;
-            int wr = ext_read_free_at(t, x, r_start, &xn);
-            if (wr < 0) return -1;
-            xs = r_start;
-            x_end = xs + wr;
+            if (xi >= 0 || ext_read_at(t, x, r_start, &xn, &xs, &x_end, &r_end, &waits) < 0)
+                return -1;
             xi = i;
-            waits += wr;
-            if (x_end > r_end) r_end = x_end;
             continue;
         }
         int r = block_of(x->addr);

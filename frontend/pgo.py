@@ -13,8 +13,9 @@
 The profile changes only how the compiler lays out and inlines the code, never what it computes
 (the sources are the same: the module's source hash is the same).  On this kind of machine it ran
 the board 4-9 % faster in process time (alternating runs) before the run loops were specialised
-by hand, about 2 % after (and 2.4 % fewer host instructions on the 5 s board).  It is an optimisation: without GCC (another compiler, or none), or when
-any step fails, it says so in one line and leaves the plain module, exit status 0.
+by hand, about 2 % after (and 2.4 % fewer host instructions on the 5 s board).  It is an
+optimisation: without GCC (another compiler, or none), or when any step fails, it says so in one
+line and leaves the plain module, exit status 0.
 `--workload [MODULE]` runs the workload alone (on MODULE, a built extension file, when given) and
 prints its digest."""
 from __future__ import annotations
@@ -159,7 +160,8 @@ def build() -> str:
     tmp = installed.with_name(installed.name + ".pgo-new")
     shutil.copy2(optimised, tmp)
     os.replace(tmp, installed)
-    return f"profile-guided build of the compiled core installed ({installed.name}; results the same)"
+    return (f"profile-guided build of the compiled core installed ({installed.name}; "
+            f"results the same)")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -123,7 +123,7 @@ def test_firmware_on_the_board_same_with_and_without_the_fast_path(s):
 SETTINGS = {
     "logging", "profiling", "log_accesses",      # the budget log, the profile, the access log
     "xf_in0", "xf_in1", "idle",                  # pins and the CPU's state, set by Python
-    "c_predecode", "c_predecode_dbcond",         # the decoder's source (test_cdecode*)
+    "c_predecode", "c_predecode_dbcond",         # the decoder's source (test_ccore_cdecode.py)
 }
 
 

@@ -1371,7 +1371,7 @@ class CPU:
                         end = True
                     if mem:
                         if trace:
-                            nb = _inline_internal_trace(body, ds, es, s)
+                            nb = _inline_internal(body, ds, es, s)
                             if nb is not body:
                                 # sched.now is set where a device may be reached
                                 body = nb
@@ -1705,104 +1705,58 @@ _WR_SITE = re.compile(r"^( *)p = wp\[(\w+) >> 10\]\n\1if p is None:\n\1    wr\(\
                       r"\1else:\n\1    p\[\2 & 1023\] = \3\n\1    if \2 in hc: del hc\[\2\]$", re.M)
 
 
-def _inline_internal(body: list, ds: int, es: int) -> list:
-    """A timed superblock's instruction with one data access (its source's one rd or wr site):
-    that access, when it is to plain internal RAM (CPU._irp/_iwp), done in the block with its
-    slot taken as the steady path would (a read at R = ds + 1, a write at E = ds + 2); on a full
-    slot it is recorded as _rd_t/_wr_t would, for the loop.  Other sources are left alone."""
+def _inline_internal(body: list, ds: int, es: int, st: int | None = None) -> list:
+    """A timed superblock's or trace's instruction with one data access (its source's one rd or
+    wr site): that access, when it is to plain internal RAM (CPU._irp/_iwp), done in place with
+    its slot taken as the steady path would (a read at R = ds + 1, a write at E = ds + 2); on a
+    full slot it is recorded as _rd_t/_wr_t would, for the loop.  A superblock's (st None) looks
+    for ideal memory (rp/wp) first; a trace's (TRACES) for internal RAM first (the pages of
+    _irp/_iwp and of rp/wp are apart: timed, rp/wp hold ideal memory only) and sets sched.now
+    (to the instruction's start `st`) only where rd/wr may reach a device.  The body itself when
+    it has not exactly one such site."""
     text = "\n".join(body)
     if text.count("rd(") + text.count("wr(") != 1:
         return body
+    trace = st is not None
 
-    def slot(pc, at, a, kind):
+    def slot(pad, pc, at, a, kind):
         """The access's slot at cycle `at` taken, or the access recorded for the loop."""
-        return (f"        _cpu.pc_of_current_instruction = {pc}",
-                f"        _b = _busy[q[1]]; _n = _b.get({at}, 0)",
-                f"        if _n < q[3]: _b[{at}] = _n + 1",
-                f"        else: _acc.append(({a}, {kind!r}) + q[2])")
+        return (f"{pad}_cpu.pc_of_current_instruction = {pc}",
+                f"{pad}_b = _busy[q[1]]; _n = _b.get({at}, 0)",
+                f"{pad}if _n < q[3]: _b[{at}] = _n + 1",
+                f"{pad}else: _acc.append(({a}, {kind!r}) + q[2])")
+
+    def device(pad):
+        return (f"{pad}_sched.now = _c0 + {st}",) if trace else ()
 
     def rd(m):
         i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
-        at = f"_c0 + {ds + 1}"
-        return "\n".join(i + ln for ln in (
-            f"p = rp[{a} >> 10]",
-            "if p is not None:",
-            f"    {v} = p[{a} & 1023]",
-            "else:",
-            f"    q = _irp[{a} >> 10]",
-            "    if q is None:",
-            f"        {v} = rd({a}, {pc})",
-            "    else:",
-            *slot(pc, at, a, READ),
-            f"        {v} = q[0][{a} & 1023]"))
+        ram = (*slot("", pc, f"_c0 + {ds + 1}", a, READ), f"{v} = q[0][{a} & 1023]")
+        ideal = (f"{v} = p[{a} & 1023]",)
+        dev = (*device(""), f"{v} = rd({a}, {pc})")
+        lines = (f"q = _irp[{a} >> 10]", "if q is not None:", *("    " + x for x in ram),
+                 "else:", f"    p = rp[{a} >> 10]", "    if p is not None:",
+                 *("        " + x for x in ideal), "    else:", *("        " + x for x in dev)
+                 ) if trace else (
+                 f"p = rp[{a} >> 10]", "if p is not None:", *("    " + x for x in ideal),
+                 "else:", f"    q = _irp[{a} >> 10]", "    if q is None:",
+                 *("        " + x for x in dev), "    else:", *("        " + x for x in ram))
+        return "\n".join(i + ln for ln in lines)
 
     def wr(m):
         i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
-        at = f"_c0 + {es}"
-        return "\n".join(i + ln for ln in (
-            f"p = wp[{a} >> 10]",
-            "if p is None:",
-            f"    q = _iwp[{a} >> 10]",
-            "    if q is None:",
-            f"        wr({a}, {v}, {pc})",
-            "    else:",
-            f"        q[0][{a} & 1023] = ({v}) & 0xFFFFFFFF",
-            f"        if {a} in hc: del hc[{a}]",
-            *slot(pc, at, a, WRITE),
-            "else:",
-            f"    p[{a} & 1023] = {v}",
-            f"    if {a} in hc: del hc[{a}]"))
-    new, k1 = _RD_SITE.subn(rd, text)
-    new, k2 = _WR_SITE.subn(wr, new)
-    return new.split("\n") if k1 + k2 == 1 else body
-
-
-def _inline_internal_trace(body: list, ds: int, es: int, st: int) -> list:
-    """_inline_internal for a trace (TRACES): the same, internal RAM looked for first (the
-    pages of _irp/_iwp and of rp/wp are apart: timed, rp/wp hold ideal memory only), and
-    sched.now set (to the instruction's start `st`) only where rd/wr may reach a device.  The
-    body itself when it has not exactly one such site."""
-    text = "\n".join(body)
-    if text.count("rd(") + text.count("wr(") != 1:
-        return body
-
-    def slot(pc, at, a, kind):
-        return (f"    _cpu.pc_of_current_instruction = {pc}",
-                f"    _b = _busy[q[1]]; _n = _b.get({at}, 0)",
-                f"    if _n < q[3]: _b[{at}] = _n + 1",
-                f"    else: _acc.append(({a}, {kind!r}) + q[2])")
-
-    def rd(m):
-        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
-        return "\n".join(i + ln for ln in (
-            f"q = _irp[{a} >> 10]",
-            "if q is not None:",
-            *slot(pc, f"_c0 + {ds + 1}", a, READ),
-            f"    {v} = q[0][{a} & 1023]",
-            "else:",
-            f"    p = rp[{a} >> 10]",
-            "    if p is not None:",
-            f"        {v} = p[{a} & 1023]",
-            "    else:",
-            f"        _sched.now = _c0 + {st}",
-            f"        {v} = rd({a}, {pc})"))
-
-    def wr(m):
-        i, a, v, pc = m.group(1), m.group(2), m.group(3), m.group(4)
-        return "\n".join(i + ln for ln in (
-            f"q = _iwp[{a} >> 10]",
-            "if q is not None:",
-            f"    q[0][{a} & 1023] = ({v}) & 0xFFFFFFFF",
-            f"    if {a} in hc: del hc[{a}]",
-            *slot(pc, f"_c0 + {es}", a, WRITE),
-            "else:",
-            f"    p = wp[{a} >> 10]",
-            "    if p is None:",
-            f"        _sched.now = _c0 + {st}",
-            f"        wr({a}, {v}, {pc})",
-            "    else:",
-            f"        p[{a} & 1023] = {v}",
-            f"        if {a} in hc: del hc[{a}]"))
+        ram = (f"q[0][{a} & 1023] = ({v}) & 0xFFFFFFFF", f"if {a} in hc: del hc[{a}]",
+               *slot("", pc, f"_c0 + {es}", a, WRITE))
+        ideal = (f"p[{a} & 1023] = {v}", f"if {a} in hc: del hc[{a}]")
+        dev = (*device(""), f"wr({a}, {v}, {pc})")
+        lines = (f"q = _iwp[{a} >> 10]", "if q is not None:", *("    " + x for x in ram),
+                 "else:", f"    p = wp[{a} >> 10]", "    if p is None:",
+                 *("        " + x for x in dev), "    else:", *("        " + x for x in ideal)
+                 ) if trace else (
+                 f"p = wp[{a} >> 10]", "if p is None:", f"    q = _iwp[{a} >> 10]",
+                 "    if q is None:", *("        " + x for x in dev), "    else:",
+                 *("        " + x for x in ram), "else:", *("    " + x for x in ideal))
+        return "\n".join(i + ln for ln in lines)
     new, k1 = _RD_SITE.subn(rd, text)
     new, k2 = _WR_SITE.subn(wr, new)
     return new.split("\n") if k1 + k2 == 1 else body

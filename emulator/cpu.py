@@ -282,6 +282,20 @@ def _lsh(x: int, k: int):
     return x >> n, c, 0
 
 
+def _block_switch(attr: str, doc: str) -> property:
+    """A CPU switch that changes which compiled code the hot loops may use: setting it to a new
+    value calls CPU._blocks_switched."""
+    def get(self) -> bool:
+        return getattr(self, attr)
+
+    def set_(self, on: bool) -> None:
+        on = bool(on)
+        if on != getattr(self, attr):
+            setattr(self, attr, on)
+            self._blocks_switched()
+    return property(get, set_, doc=doc)
+
+
 class CPU:
     """See the module docstring.  `mode` is the MCBL/MP pin: "microprocessor" or "bootloader"."""
     #: not machine state (emulator/snapshot.py): the debugger's breakpoints and observers, the
@@ -398,33 +412,13 @@ class CPU:
         self._attention()
 
     # -- superblocks ------------------------------------------------------------------------
-    @property
-    def superblocks(self) -> bool:
-        """Whether the hot loops build and run superblocks (SUPERBLOCKS)."""
-        return self._superblocks
-
-    @superblocks.setter
-    def superblocks(self, on: bool) -> None:
-        """On: the compiled instructions are kept in a bus.CodeCache, which tells the CPU when
-        one is dropped (blocks follow); off: a plain dict (its lookups are faster)."""
-        on = bool(on)
-        if on == self._superblocks:
-            return
-        self._superblocks = on
-        self._blocks_switched()
-
-    @property
-    def traces(self) -> bool:
-        """Whether the timed loop builds and runs traces (TRACES)."""
-        return self._traces
-
-    @traces.setter
-    def traces(self, on: bool) -> None:
-        on = bool(on)
-        if on == self._traces:
-            return
-        self._traces = on
-        self._blocks_switched()
+    #: whether the hot loops build and run superblocks (SUPERBLOCKS); on, the compiled
+    #: instructions are kept in a bus.CodeCache, which tells the CPU when one is dropped (blocks
+    #: follow); off, a plain dict (its lookups are faster)
+    superblocks = _block_switch("_superblocks", "Whether the hot loops build and run "
+                                "superblocks (SUPERBLOCKS).")
+    #: whether the timed loop builds and runs traces (TRACES)
+    traces = _block_switch("_traces", "Whether the timed loop builds and runs traces (TRACES).")
 
     def _blocks_switched(self) -> None:
         """Superblocks or traces turned on or off: while either is on the compiled instructions

@@ -1436,16 +1436,7 @@ class CPU:
                 out.append(ind + "if not _lim[0]:")
                 out.append(ind + f" return {k + 1}, {nxt}, False")
         out.append(ind + f"return {L}, _npc, False")
-        out.append(" return blk")
-        src = "\n".join(out) + "\n"
-        pre = self._block_prefix(items, timed)
-        loc: dict = {}
-        exec(compile(src, f"<c3x block 0x{items[0][0]:06x}>", "exec"), self._ns, loc)
-        model = self._timing
-        fn = loc["make"](model, model._wtab if timed else None, self.sched, tuple(handlers),
-                         self._blk_check, self, self._irp, self._iwp)
-        return (fn, frozenset(it[0] for it in items[:-1]), items[-1][0], pre,
-                tuple(it[0] for it in items), tuple(it[1] for it in items), tuple(lines))
+        return self._block_made(out, "block", items, timed, handlers, lines)
 
     def _trace_compile(self, items, timed: bool, prof, prechecks):
         """A trace's function and prefix table (TRACES; the superblock's, see _block): before
@@ -1521,15 +1512,21 @@ class CPU:
                 out.append(ind + f"  return {k + 1}, _npc, False")
             if touches:
                 out.append(ind + "_L = _lim[0] - _c0")
+        return self._block_made(out, "trace", items, timed, handlers, lines,
+                                (self._brl, self._timing.cache if timed else None, prof))
+
+    def _block_made(self, out, what, items, timed, handlers, lines, more=()):
+        """A superblock's or trace's source lines `out` (its make() factory) compiled and made:
+        (the function, the addresses it covers but its last, the last, its prefix table
+        (_block_prefix), the addresses, their compiled entries, the lines)."""
         out.append(" return blk")
         src = "\n".join(out) + "\n"
         pre = self._block_prefix(items, timed)
         loc: dict = {}
-        exec(compile(src, f"<c3x trace 0x{items[0][0]:06x}>", "exec"), self._ns, loc)
+        exec(compile(src, f"<c3x {what} 0x{items[0][0]:06x}>", "exec"), self._ns, loc)
         model = self._timing
         fn = loc["make"](model, model._wtab if timed else None, self.sched, tuple(handlers),
-                         self._blk_check, self, self._irp, self._iwp, self._brl,
-                         model.cache if timed else None, prof)
+                         self._blk_check, self, self._irp, self._iwp, *more)
         return (fn, frozenset(it[0] for it in items[:-1]), items[-1][0], pre,
                 tuple(it[0] for it in items), tuple(it[1] for it in items), tuple(lines))
 

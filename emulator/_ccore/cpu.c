@@ -1040,13 +1040,34 @@ static __attribute__((noinline)) int steady_run_plain(Machine *m, int64_t *cycp,
     return steady_run(m, cycp, insp, rep, pcache, 0);
 }
 
+/* The external-fetch run takes the PC: an instruction fetched from external memory (its page's
+ * timing known, ptinfo >= 0 with the external bit), the run on, no RPTS, the cache off (the
+ * timed loops' test before they enter it) */
+static inline __attribute__((always_inline)) int steady_run_here(const Machine *m) {
+    int ptx = m->ptinfo[m->pc >> PAGE_BITS];
+    return ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !m->t.cache.enabled;
+}
+
+/* the external-fetch run with or without the budget profile: 1 when it stopped before an
+ * instruction it cannot do */
+static inline __attribute__((always_inline)) int steady_run_either(
+        Machine *m, int64_t *cycp, int64_t *insp, uint32_t *rep, PageCache *pcache) {
+    return m->profiling ? steady_run_prof(m, cycp, insp, rep, pcache)
+                        : steady_run_plain(m, cycp, insp, rep, pcache);
+}
+
+/* the block repeat's end address while ST.RM is set, else none (the run loops keep it) */
+static inline uint32_t repeat_end(const Machine *m) {
+    return (m->r[21] & ST_RM) ? (uint32_t)(m->r[26] & ADDRESS_MASK) : 0xFFFFFFFFu;
+}
+
 /* The lean loop: what step_one does for an ordinary instruction or an RPTS repeat and nothing
  * else (no delay slot, breakpoint, low power or access log: each of those calls for attention,
  * which ends this loop, and step_one takes over).  `timed` is a constant at each call, so there
  * are two copies, with and without the timing model. */
 static inline __attribute__((always_inline)) void lean_loop(Machine *m, const int timed,
                                                             PageCache *pc_) {
-    uint32_t re_ = (m->r[21] & ST_RM) ? (uint32_t)(m->r[26] & ADDRESS_MASK) : 0xFFFFFFFFu;
+    uint32_t re_ = repeat_end(m);
     Op tmp;
     Timing *t = &m->t;
     int64_t cyc = m->cycles, ins = m->instructions;
@@ -1054,14 +1075,9 @@ static inline __attribute__((always_inline)) void lean_loop(Machine *m, const in
      * untaken one flushes too */
     const unsigned cond_flush_slow = t->s.untaken_branch_flushes ? 0 : OPF_COND_FLUSH;
     PageCache pcache = *pc_;
-    const int profiling = m->profiling;
     while (cyc < m->limit) {
-        /* an instruction fetched from external memory (its page's timing known, ptinfo >= 0
-         * with the external bit): the run */
-        int ptx = timed ? m->ptinfo[m->pc >> PAGE_BITS] : -1;
-        if (timed && ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !t->cache.enabled) {
-            int pre = profiling ? steady_run_prof(m, &cyc, &ins, &re_, &pcache)
-                                : steady_run_plain(m, &cyc, &ins, &re_, &pcache);
+        if (timed && steady_run_here(m)) {
+            int pre = steady_run_either(m, &cyc, &ins, &re_, &pcache);
             if (!pre || cyc >= m->limit) continue;
         }
         uint32_t pc = m->pc;
@@ -1221,14 +1237,11 @@ static int cpu_run(Machine *m, int64_t max_cycles, int single) {
                 /* the external-fetch run straight from here when it takes the PC (the lean
                  * loop's first test, which it would make on entry): the lean loop only when the
                  * run stops before an instruction it cannot do, short of the limit */
-                int ptx = m->ptinfo[m->pc >> PAGE_BITS];
-                if (ptx >= 0 && (ptx & 1) && m->steady_block && !m->rpts && !m->t.cache.enabled) {
+                if (steady_run_here(m)) {
                     int64_t cyc = m->cycles, ins = m->instructions;
-                    uint32_t re_ = (m->r[21] & ST_RM) ? (uint32_t)(m->r[26] & ADDRESS_MASK)
-                                                      : 0xFFFFFFFFu;
-                    int pre = m->profiling ? steady_run_prof(m, &cyc, &ins, &re_, &pcache)
-                                           : steady_run_plain(m, &cyc, &ins, &re_, &pcache);
-                    if (!pre || cyc >= m->limit) continue;
+                    uint32_t re_ = repeat_end(m);
+                    if (!steady_run_either(m, &cyc, &ins, &re_, &pcache) || cyc >= m->limit)
+                        continue;
                 }
                 lean_loop(m, 1, &pcache);
             } else {

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import bisect
 import csv
+import errno
 import gzip
 import hashlib
 import io
@@ -92,6 +93,11 @@ MAX_TRACE_BYTES = 24 * 3600 * 1000 * 16 * 12
 #: header row) may take at most MAX_HEADER_BYTES characters (the generator writes about 2.6 kB).
 MAX_LINE_CHARS = fastcsv.MAX_LINE
 MAX_HEADER_BYTES = 1 << 20
+#: names the writer tries for its temporary file (random, so a clash is already unlikely at the
+#: first; tempfile.mkstemp's own count)
+TEMPORARY_NAME_TRIES = tempfile.TMP_MAX
+#: os.open's flag for a file without newline translation (Windows; 0 elsewhere)
+O_BINARY = getattr(os, "O_BINARY", 0)
 
 #: Fixed printf formats of the writer, per column (volts to 10 microvolts, 1/244 of the board's
 #: converter step; angles to 0.1 millidegree; positions to 10 micrometres).  Other columns use
@@ -1005,37 +1011,49 @@ class TraceWriter:
                              f"or give the real path)")
         if self.path.is_dir():
             raise TraceError(f"{self.path}: is a folder, not a file")
-        self._out = None
+        self._out = self._bin = self._raw = None
         self._tmp = None
+        # the temporary file's name is known before the file exists, so that an interrupt at
+        # any point from its creation on (Ctrl-C is raised between any two bytecodes) finds
+        # it in self._tmp and abort() removes it; after __init__, __del__ and `with` do
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
-                                       dir=self.path.parent)
-        except OSError as e:
-            raise TraceError(f"{self.path}: cannot write: {e.strerror or e}") from None
-        self._tmp = Path(tmp)
-        try:                                # mkstemp's files are private: the old file's mode
-            mode = stat.S_IMODE(os.stat(self.path).st_mode)      # or the usual one
-        except OSError:
-            mode = 0o666 & ~_cache._UMASK
-        try:
-            os.fchmod(fd, mode)
-        except OSError:
-            pass
-        raw = os.fdopen(fd, "wb")
-        self._raw = raw
-        if self.path.suffix == ".gz":
-            self._bin = gzip.GzipFile(filename="", fileobj=raw, mode="wb", compresslevel=9,
-                                      mtime=0)
-        else:
-            self._bin = raw
-        self._out = io.TextIOWrapper(self._bin, encoding="utf-8", newline="\n")
-        try:
+            fd = self._create_temporary()
+            try:                            # created private: the old file's mode
+                mode = stat.S_IMODE(os.stat(self.path).st_mode)      # or the usual one
+            except OSError:
+                mode = 0o666 & ~_cache._UMASK
+            try:
+                os.fchmod(fd, mode)
+            except OSError:
+                pass
+            raw = self._raw = os.fdopen(fd, "wb")
+            if self.path.suffix == ".gz":
+                self._bin = gzip.GzipFile(filename="", fileobj=raw, mode="wb", compresslevel=9,
+                                          mtime=0)
+            else:
+                self._bin = raw
+            self._out = io.TextIOWrapper(self._bin, encoding="utf-8", newline="\n")
             self._out.write("\n".join(header) + "\n" + ",".join(self.names) + "\n")
+        except OSError as e:
+            self.abort()
+            raise TraceError(f"{self.path}: cannot write: {e.strerror or e}") from None
         except BaseException:
             self.abort()
             raise
         self._last_us = None
         self.rows = 0
+
+    def _create_temporary(self) -> int:
+        """A new private file beside the destination (as tempfile.mkstemp makes one), its name
+        in self._tmp before it is created; its descriptor."""
+        for _ in range(TEMPORARY_NAME_TRIES):
+            self._tmp = self.path.parent / f".{self.path.name}.{os.urandom(8).hex()}.tmp"
+            try:
+                return os.open(self._tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | O_BINARY, 0o600)
+            except FileExistsError:
+                self._tmp = None            # somebody else's: not ours to remove
+        raise FileExistsError(errno.EEXIST, f"no free temporary name after "
+                              f"{TEMPORARY_NAME_TRIES} tries")
 
     def write(self, t, columns: dict[str, np.ndarray]) -> None:
         t = np.asarray(t, dtype=np.float64)

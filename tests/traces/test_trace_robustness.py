@@ -103,7 +103,8 @@ def test_interrupted_generate_leaves_old_file_and_no_temporary(tmp_path, capsys,
 
 def test_sigint_during_generate_exits_130_without_traceback(tmp_path):
     out = tmp_path / "static.csv"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # (faulthandler: a child that does not stop is made to show where it is, below)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONFAULTHANDLER": "1"}
     p = subprocess.Popen([sys.executable, "-m", "traces", "generate", "static", "-o", str(out)],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
@@ -113,12 +114,42 @@ def test_sigint_during_generate_exits_130_without_traceback(tmp_path):
             assert p.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
         p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=60)
+        try:
+            _, err = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            p.send_signal(signal.SIGABRT)
+            _, err = p.communicate(timeout=30)
+            pytest.fail(f"still running 60 s after SIGINT; its threads then:\n{err}")
     finally:
         p.kill()
     assert p.returncode == 130
     assert err == "interrupted\n"
     assert _listing(tmp_path) == ["cache"] or _listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("where", ["open", "fchmod", "fdopen"])
+def test_interrupt_as_the_temporary_file_is_made_leaves_nothing(tmp_path, monkeypatch, where):
+    """Ctrl-C is raised between any two bytecodes: here just after the writer's temporary file
+    came into being (in the call that made it, or in the next steps of its set-up); the file is
+    removed and the destination is untouched."""
+    out = tmp_path / "a.csv"
+    _write_small(out)
+    before = out.read_bytes()
+    real = getattr(os, where)
+
+    def then_ctrl_c(*args, **kwargs):
+        result = real(*args, **kwargs)
+        if where == "open":
+            os.close(result)
+        elif where == "fdopen":
+            result.close()
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, where, then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        TraceWriter(out, ["t", *F.VOLT_COLUMNS])
+    monkeypatch.undo()
+    assert _listing(tmp_path) == ["a.csv"] and out.read_bytes() == before
 
 
 def test_writer_exception_inside_with_keeps_old_file(tmp_path):

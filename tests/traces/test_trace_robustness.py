@@ -101,16 +101,35 @@ def test_interrupted_generate_leaves_old_file_and_no_temporary(tmp_path, capsys,
     assert not new.exists() and _listing(tmp_path) == ["t.csv.gz"]
 
 
+#: the child of the SIGINT test: it notes the SIGINT disposition and mask it inherited (a process
+#: started with SIGINT ignored rightly keeps ignoring it, and a test runner's worker may hand
+#: that on), makes them the interpreter's usual ones, then runs `python -m traces ARGS`
+_SIGINT_CHILD = """
+import os, runpy, signal, sys
+with open(os.environ["SIGINT_STATE_FILE"], "w") as f:
+    f.write(f"inherited handler {signal.getsignal(signal.SIGINT)!r}, blocked "
+            f"{sorted(signal.pthread_sigmask(signal.SIG_BLOCK, []))}")
+signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+sys.argv = ["traces", *sys.argv[1:]]
+runpy.run_module("traces", run_name="__main__", alter_sys=True)
+"""
+
+
 def test_sigint_during_generate_exits_130_without_traceback(tmp_path):
-    out = tmp_path / "static.csv"
+    work = tmp_path / "work"
+    work.mkdir()
+    out = work / "static.csv"
+    state = tmp_path / "sigint-state.txt"
     # (faulthandler: a child that does not stop is made to show where it is, below)
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONFAULTHANDLER": "1"}
-    p = subprocess.Popen([sys.executable, "-m", "traces", "generate", "static", "-o", str(out)],
-                         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONFAULTHANDLER": "1",
+           "SIGINT_STATE_FILE": str(state)}
+    p = subprocess.Popen([sys.executable, "-c", _SIGINT_CHILD, "generate", "static", "-o",
+                          str(out)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
-        while not any(n.endswith(".tmp") for n in _listing(tmp_path)):   # writing has begun
+        while not any(n.endswith(".tmp") for n in _listing(work)):       # writing has begun
             assert p.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
         p.send_signal(signal.SIGINT)
@@ -119,12 +138,13 @@ def test_sigint_during_generate_exits_130_without_traceback(tmp_path):
         except subprocess.TimeoutExpired:
             p.send_signal(signal.SIGABRT)
             _, err = p.communicate(timeout=30)
-            pytest.fail(f"still running 60 s after SIGINT; its threads then:\n{err}")
+            pytest.fail(f"still running 60 s after SIGINT ({state.read_text()}); its threads "
+                        f"then:\n{err}")
     finally:
         p.kill()
     assert p.returncode == 130
     assert err == "interrupted\n"
-    assert _listing(tmp_path) == ["cache"] or _listing(tmp_path) == []
+    assert _listing(work) == ["cache"] or _listing(work) == []
 
 
 @pytest.mark.parametrize("where", ["open", "fchmod", "fdopen"])

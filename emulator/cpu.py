@@ -41,8 +41,11 @@ import re
 #: addresses whose compiled handlers are kept (a firmware uses about a thousand; random bytes run
 #: as code would add about 2.4 KB each without end): past it the cache is emptied (our choice)
 CODE_CACHE_ENTRIES = 16384
-#: distinct handler sources kept compiled (most addresses share one)
+#: distinct handler sources kept compiled (most addresses share one), for every CPU of the
+#: process: a code object depends on its source only (our choice: a run's second board, a batch
+#: worker's next run, compiles nothing it has compiled before)
 CODE_OBJECTS_KEPT = 4096
+_CODE_OBJECTS: dict[str, object] = {}
 
 from .decode import Decoded, ShortFloat, Target, decode
 from .asm.operands import Direct, Imm, Indirect, Reg
@@ -377,7 +380,6 @@ class CPU:
         self.timer_hooks = []             # on-chip devices that want to know about LOPOWER etc.
         bus.pc_source = lambda: self.pc_of_current_instruction
         self._ns = self._namespace(observed=False)
-        self._code_objs: dict[str, object] = {}
         self.superblocks = SUPERBLOCKS
         self.traces = TRACES
         self.periph = None
@@ -1649,12 +1651,12 @@ class CPU:
         src = _generate(d)
         if self._trp is not None and self._inline_ram:
             src = _inline_timed(src)
-        code = self._code_objs.get(src)
+        code = _CODE_OBJECTS.get(src)
         if code is None:
             code = compile(src, f"<c3x 0x{pc:06x}>", "exec")
-            if len(self._code_objs) >= CODE_OBJECTS_KEPT:
-                self._code_objs.clear()
-            self._code_objs[src] = code
+            if len(_CODE_OBJECTS) >= CODE_OBJECTS_KEPT:
+                _CODE_OBJECTS.clear()
+            _CODE_OBJECTS[src] = code
         loc = {}
         exec(code, self._ns, loc)
         h = loc["h"]

@@ -874,3 +874,41 @@ def test_lopower_slows_cycles():
     """)
     # LOPOWER 1, NOP x8 (LOPOWER_FACTOR), MAXSPEED 1 (takes effect at once), NOP 1, IDLE 1
     assert cpu.cycles == 1 + 8 + 1 + 1 + 1
+
+
+@pytest.mark.parametrize("timing", [False, True])
+def test_a_second_cpu_compiles_no_handler_the_first_compiled(monkeypatch, timing):
+    """Compiled handler code is kept for the process (CODE_OBJECTS_KEPT): the same program on a
+    new Python-core CPU compiles nothing again and ends in the same state."""
+    compiled = []
+    real = compile
+
+    def counting(src, *args, **kwargs):
+        compiled.append(src)
+        return real(src, *args, **kwargs)
+
+    monkeypatch.setattr(cpu_mod, "_CODE_OBJECTS", {})
+    monkeypatch.setattr(cpu_mod, "compile", counting, raising=False)
+    res = assemble(textwrap.dedent("""
+    start:  ldi 5, ar1
+            ldi 0, r0
+    loop:   addi 3, r0
+            db ar1, loop
+            idle
+    """), "t.asm", sections=SECTIONS)
+
+    def one_run():
+        bus, sched, cpu = build_bare(core="python", timing=timing)
+        load_into(bus, res.image)
+        cpu.reset()
+        cpu.pc = res.image.symbols["start"].value
+        assert cpu.run(100_000) == "idle"
+        return cpu
+
+    first = one_run()
+    assert lo(first, "r0") == 18 and len(compiled) >= 4        # 6 passes of addi 3
+    n = len(compiled)
+    second = one_run()
+    assert len(compiled) == n
+    assert [lo(second, r) for r in ("r0", "ar1", "st")] == [lo(first, r) for r in ("r0", "ar1", "st")]
+    assert second.cycles == first.cycles

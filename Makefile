@@ -7,10 +7,12 @@ STAMP   := $(VENV)/.installed
 PGO     := $(VENV)/.pgo
 # make bench: emulated seconds of the default trace per real-time-factor run (empty: the whole
 # trace, the default run's length), and the run count (the Python core's board runs are shorter:
-# it is the slow reference); the long trace's folder
+# it is the slow reference; the first of them in a process compiles the firmware's handlers, the
+# others reuse them); the long trace's folder
 BENCH_SECONDS ?=
 BENCH_RUNS    ?= 3
 BENCH_PY_SECONDS ?= 3
+BENCH_PY_RUNS ?= 3
 # the static trace's emulated seconds on the Python core (the compiled one runs all 600)
 BENCH_PY_STATIC_SECONDS ?= 20
 BENCH_DIR     ?= .bench
@@ -49,7 +51,7 @@ test: $(STAMP)
 bench: $(PGO) $(BENCH_DIR)/static600.csv.gz
 	@for core in $$($(PYTHON) -m emulator.core); do \
 	  if [ $$core = c ]; then s=$(BENCH_SECONDS); r=$(BENCH_RUNS); st=600; \
-	  else s=$(BENCH_PY_SECONDS); r=1; st=$(BENCH_PY_STATIC_SECONDS); fi; \
+	  else s=$(BENCH_PY_SECONDS); r=$(BENCH_PY_RUNS); st=$(BENCH_PY_STATIC_SECONDS); fi; \
 	  $(PYTHON) -m emulator bench --core $$core || exit 1; \
 	  $(PYTHON) -m emulator run --core $$core --bench $$r $${s:+--seconds $$s} || exit 1; \
 	  $(PYTHON) -m emulator run --core $$core --bench $$r $${s:+--seconds $$s} --no-timing || exit 1; \

@@ -6,13 +6,13 @@ PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 PGO     := $(VENV)/.pgo
 # make bench: emulated seconds of the default trace per real-time-factor run (empty: the whole
-# trace, the default run's length), and the run count (the Python core's board runs are shorter:
-# it is the slow reference; the first of them in a process compiles the firmware's handlers, the
-# others reuse them); the long trace's folder
+# trace, the default run's length), and the run count; the Python core, the slow reference, runs
+# the whole trace once (about 50 s with and without the timing model: its first seconds are
+# quieter than the rest, so a shorter run would flatter it); the long trace's folder
 BENCH_SECONDS ?=
 BENCH_RUNS    ?= 3
-BENCH_PY_SECONDS ?= 3
-BENCH_PY_RUNS ?= 3
+BENCH_PY_SECONDS ?=
+BENCH_PY_RUNS ?= 1
 # the static trace's emulated seconds on the Python core (the compiled one runs all 600)
 BENCH_PY_STATIC_SECONDS ?= 20
 BENCH_DIR     ?= .bench

@@ -254,20 +254,11 @@ def build(force: bool = False, board=None, out: Path | str | None = None,
 
 def _replace_with(path: Path, data: bytes) -> None:
     """Write `data` to a temporary file of its own beside `path` and rename it over `path`: a
-    reader (another build, another test process) sees the old file or the new, never a part."""
-    import tempfile  # noqa: PLC0415
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(name, 0o644)
-        os.replace(name, path)
-    except BaseException:
-        try:
-            os.unlink(name)
-        except OSError:
-            pass
-        raise
+    reader (another build, another test process) sees the old file or the new, never a part,
+    and an interrupt leaves no temporary file (emulator.image.replacing)."""
+    from emulator.image import replacing  # noqa: PLC0415
+    with replacing(path, 0o644) as f:
+        f.write(data)
 
 
 def check_fits(image, board=None) -> None:

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import bisect
 import csv
-import errno
 import gzip
 import hashlib
 import io
@@ -42,7 +41,6 @@ import os
 import queue
 import re
 import stat
-import tempfile
 import threading
 import zlib
 from dataclasses import dataclass, field
@@ -50,6 +48,8 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
+
+from emulator.image import create_beside
 
 from . import cache as _cache
 from . import fastcsv
@@ -93,11 +93,6 @@ MAX_TRACE_BYTES = 24 * 3600 * 1000 * 16 * 12
 #: header row) may take at most MAX_HEADER_BYTES characters (the generator writes about 2.6 kB).
 MAX_LINE_CHARS = fastcsv.MAX_LINE
 MAX_HEADER_BYTES = 1 << 20
-#: names the writer tries for its temporary file (random, so a clash is already unlikely at the
-#: first; tempfile.mkstemp's own count)
-TEMPORARY_NAME_TRIES = tempfile.TMP_MAX
-#: os.open's flag for a file without newline translation (Windows; 0 elsewhere)
-O_BINARY = getattr(os, "O_BINARY", 0)
 
 #: Fixed printf formats of the writer, per column (volts to 10 microvolts, 1/244 of the board's
 #: converter step; angles to 0.1 millidegree; positions to 10 micrometres).  Other columns use
@@ -1013,11 +1008,11 @@ class TraceWriter:
             raise TraceError(f"{self.path}: is a folder, not a file")
         self._out = self._bin = self._raw = None
         self._tmp = None
-        # the temporary file's name is known before the file exists, so that an interrupt at
-        # any point from its creation on (Ctrl-C is raised between any two bytecodes) finds
-        # it in self._tmp and abort() removes it; after __init__, __del__ and `with` do
+        # the temporary file's name is in self._tmp before the file exists (create_beside), so
+        # that abort() removes it after an interrupt at any point from its creation on; after
+        # __init__, __del__ and `with` do
         try:
-            fd = self._create_temporary()
+            fd = create_beside(self.path, self._note_temporary)
             try:                            # created private: the old file's mode
                 mode = stat.S_IMODE(os.stat(self.path).st_mode)      # or the usual one
             except OSError:
@@ -1043,17 +1038,8 @@ class TraceWriter:
         self._last_us = None
         self.rows = 0
 
-    def _create_temporary(self) -> int:
-        """A new private file beside the destination (as tempfile.mkstemp makes one), its name
-        in self._tmp before it is created; its descriptor."""
-        for _ in range(TEMPORARY_NAME_TRIES):
-            self._tmp = self.path.parent / f".{self.path.name}.{os.urandom(8).hex()}.tmp"
-            try:
-                return os.open(self._tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | O_BINARY, 0o600)
-            except FileExistsError:
-                self._tmp = None            # somebody else's: not ours to remove
-        raise FileExistsError(errno.EEXIST, f"no free temporary name after "
-                              f"{TEMPORARY_NAME_TRIES} tries")
+    def _note_temporary(self, name) -> None:
+        self._tmp = None if name is None else Path(name)
 
     def write(self, t, columns: dict[str, np.ndarray]) -> None:
         t = np.asarray(t, dtype=np.float64)

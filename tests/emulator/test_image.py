@@ -153,3 +153,44 @@ def test_write_errors(tmp_path):
     bad.sections[0].words[1] = -1
     with pytest.raises(ImageError, match="word 1 = -1 is not a 32-bit unsigned value"):
         write_bin(bad, tmp_path / "b.bin")
+
+
+def test_replacing_writes_in_place_with_the_mode_asked(tmp_path):
+    import os
+    from emulator.image import replacing
+    out = tmp_path / "f.bin"
+    out.write_bytes(b"old")
+    with replacing(out, 0o640) as f:
+        f.write(b"new")
+    assert out.read_bytes() == b"new"
+    assert out.stat().st_mode & 0o777 == 0o640
+    assert os.listdir(tmp_path) == ["f.bin"]
+
+
+def test_replacing_failed_body_keeps_the_old_file(tmp_path):
+    from emulator.image import replacing
+    out = tmp_path / "f.bin"
+    out.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        with replacing(out) as f:
+            f.write(b"half")
+            raise RuntimeError("stop")
+    assert out.read_bytes() == b"old"
+    assert [p.name for p in tmp_path.iterdir()] == ["f.bin"]
+
+
+@pytest.mark.parametrize("where", ["open", "fdopen", "chmod", "replace"])
+def test_interrupt_while_replacing_leaves_no_temporary_file(tmp_path, monkeypatch, where):
+    """Ctrl-C comes between any two bytecodes: here just after each step that touches the
+    temporary file (its creation, its opening, its mode, its rename); whatever the step did,
+    no temporary file is left and the destination is the old file or the new one whole."""
+    from emulator.image import write_file_bytes
+    from tests.interrupts import ctrl_c_after
+    out = tmp_path / "f.bin"
+    out.write_bytes(b"old")
+    ctrl_c_after(monkeypatch, where)
+    with pytest.raises(KeyboardInterrupt):
+        write_file_bytes(out, b"new")
+    monkeypatch.undo()
+    assert [p.name for p in tmp_path.iterdir()] == ["f.bin"]
+    assert out.read_bytes() == (b"new" if where == "replace" else b"old")

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import traces
+from tests.interrupts import ctrl_c_after
 from traces import cache as C
 from traces import cli
 from traces import format as F
@@ -155,17 +156,7 @@ def test_interrupt_as_the_temporary_file_is_made_leaves_nothing(tmp_path, monkey
     out = tmp_path / "a.csv"
     _write_small(out)
     before = out.read_bytes()
-    real = getattr(os, where)
-
-    def then_ctrl_c(*args, **kwargs):
-        result = real(*args, **kwargs)
-        if where == "open":
-            os.close(result)
-        elif where == "fdopen":
-            result.close()
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(os, where, then_ctrl_c)
+    ctrl_c_after(monkeypatch, where)
     with pytest.raises(KeyboardInterrupt):
         TraceWriter(out, ["t", *F.VOLT_COLUMNS])
     monkeypatch.undo()

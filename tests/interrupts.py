@@ -1,0 +1,19 @@
+"""Ctrl-C at a chosen place: KeyboardInterrupt raised just after an os function has done its
+work (Python raises it between any two bytecodes, so also there)."""
+import os
+
+
+def ctrl_c_after(monkeypatch, where: str) -> None:
+    """os.<where> does its work, then Ctrl-C comes (a descriptor from os.open and a file from
+    os.fdopen are closed first, as the interrupted caller's clean-up could not)."""
+    real = getattr(os, where)
+
+    def then_ctrl_c(*args, **kwargs):
+        result = real(*args, **kwargs)
+        if where == "open":
+            os.close(result)
+        elif where == "fdopen":
+            result.close()
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, where, then_ctrl_c)

@@ -22,8 +22,6 @@ the C31 data sheet memory map: 0x000000-0xFFFFFF, 16M words), which every loader
 """
 from __future__ import annotations
 
-import contextlib
-import errno
 import itertools
 import os
 import struct
@@ -31,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from .bus import ADDRESS_MASK
+from .files import replacing
 
 #: words in the C3x address space (the 24-bit bus of emulator.bus)
 ADDRESS_SPACE_WORDS = ADDRESS_MASK + 1
@@ -264,69 +263,9 @@ def _check_path_arg(path) -> str:
         raise ImageError(f"not a file path: {path!r}") from None
 
 
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
-
-
-_UMASK = _umask()
-
-
-#: random names tried for a temporary file before giving up (our choice: a random 64-bit name is
-#: free at the first try but for another writer's file or a folder full of them)
-TEMPORARY_NAME_TRIES = 10000
-#: os.open's flag for a file without newline translation (Windows; 0 elsewhere)
-O_BINARY = getattr(os, "O_BINARY", 0)
-
-
-def create_beside(path, note) -> int:
-    """A new private (0o600) file with a random name beside `path`, as tempfile.mkstemp makes
-    one, but with `note(name)` called before it exists (and `note(None)` when the name turns out
-    to be somebody else's): a caller that keeps the name there and removes the file on any
-    exception leaves none behind, wherever an interrupt comes (Ctrl-C comes between any two
-    bytecodes, also inside mkstemp after the file was made).  Its descriptor; OSError reaches
-    the caller."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    base = os.path.basename(path)
-    for _ in range(TEMPORARY_NAME_TRIES):
-        name = os.path.join(folder, f".{base}.{os.urandom(8).hex()}.tmp")
-        note(name)
-        try:
-            return os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | O_BINARY, 0o600)
-        except FileExistsError:
-            note(None)                      # somebody else's: not ours to remove
-    raise FileExistsError(errno.EEXIST, "no free temporary name", folder)
-
-
-@contextlib.contextmanager
-def replacing(path, mode: int | None = None):
-    """A binary file to write in place of `path`: a temporary file beside it (create_beside),
-    renamed over `path` (with `mode`, default 0o666 less the umask) when the `with` body ends
-    normally, else removed, so an interrupt anywhere leaves no temporary file behind; a reader
-    sees the old file or the new, never a part (a symlink at `path` is replaced, not followed).
-    OSError reaches the caller."""
-    path = os.fspath(path)
-    tmp = [None]
-    try:
-        fd = create_beside(path, lambda name: tmp.__setitem__(0, name))
-        with os.fdopen(fd, "wb") as f:
-            yield f
-        os.chmod(tmp[0], 0o666 & ~_UMASK if mode is None else mode)
-        os.replace(tmp[0], path)
-        tmp[0] = None
-    finally:
-        if tmp[0] is not None:
-            try:
-                os.unlink(tmp[0])
-            except OSError:
-                pass
-
-
 def write_file_bytes(path, data: bytes) -> None:
-    """The whole file written beside `path` and renamed over it (replacing): an interrupted or
-    failed write leaves the old file and no temporary one."""
+    """The whole file written beside `path` and renamed over it (emulator.files.replacing): an
+    interrupted or failed write leaves the old file and no temporary one."""
     path = _check_path_arg(path)
     try:
         with replacing(path) as f:

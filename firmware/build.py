@@ -255,8 +255,8 @@ def build(force: bool = False, board=None, out: Path | str | None = None,
 def _replace_with(path: Path, data: bytes) -> None:
     """Write `data` to a temporary file of its own beside `path` and rename it over `path`: a
     reader (another build, another test process) sees the old file or the new, never a part,
-    and an interrupt leaves no temporary file (emulator.image.replacing)."""
-    from emulator.image import replacing  # noqa: PLC0415
+    and an interrupt leaves no temporary file (emulator.files.replacing)."""
+    from emulator.files import replacing  # noqa: PLC0415
     with replacing(path, 0o644) as f:
         f.write(data)
 

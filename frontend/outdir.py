@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from pathlib import Path
+
+from emulator.files import UMASK, create_beside
 
 #: the file that marks a folder as a run's output (so a later run may replace it whole)
 MARKER = ".c31-imu-run"
@@ -27,21 +28,12 @@ class OutputError(Exception):
     """The output folder cannot be used (the message names it and why)."""
 
 
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
-
-
-_UMASK = _umask()
-
-
 def lock(lock_path: Path, where: str) -> int:
     """An exclusive flock on `lock_path` (made if missing), as an open descriptor to close when
     done; OutputError naming `where` when another process holds it.  The kernel drops it when
     the process dies, so a killed run leaves no stale lock."""
     import fcntl
-    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~_UMASK)
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~UMASK)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -74,11 +66,18 @@ class OutputFolder:
         try:
             parent.mkdir(parents=True, exist_ok=True)
             self._lock(parent / f".{p.name}.lock")
-            self.staging = Path(tempfile.mkdtemp(prefix=f".{p.name}.tmp-", dir=parent))
-            os.chmod(self.staging, 0o777 & ~_UMASK)
+            # (its name noted before it exists: close() removes it after any interrupt)
+            create_beside(p, self._note_staging, folder=True)
+            os.chmod(self.staging, 0o777 & ~UMASK)
         except OSError as e:
             self.close()
             raise OutputError(f"{where}: cannot write there: {e.strerror or e}") from None
+        except BaseException:
+            self.close()
+            raise
+
+    def _note_staging(self, name) -> None:
+        self.staging = None if name is None else Path(name)
 
     def _lock(self, lock_path: Path) -> None:
         self._lock_fd = lock(lock_path, f"{self.what} {self.path}")
@@ -89,14 +88,19 @@ class OutputFolder:
         (self.staging / MARKER).write_text("results of a c31-imu run; the next run into this "
                                            "folder replaces it whole\n", encoding="utf-8")
         p = self.path
-        old = None
-        if p.is_dir():
-            old = Path(tempfile.mkdtemp(prefix=f".{p.name}.old-", dir=p.parent))
-            os.rename(p, old / "d")
-        os.rename(self.staging, p)
-        self.staging = None
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        old = [None]                        # the old folder goes to old[0]/d, then away
+        try:
+            if p.is_dir():
+                create_beside(p, lambda name: old.__setitem__(0, name), tag="old", folder=True)
+                os.rename(p, os.path.join(old[0], "d"))
+            os.rename(self.staging, p)
+            self.staging = None
+        finally:
+            if old[0] is not None:
+                d = os.path.join(old[0], "d")
+                if os.path.isdir(d) and not os.path.lexists(p):
+                    os.rename(d, p)         # stopped between the two renames: the old one back
+                shutil.rmtree(old[0], ignore_errors=True)
 
     def close(self) -> None:
         """Remove what was staged but not committed and release the lock."""

@@ -35,6 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+# tempfile makes private files and folders; the cache's get the usual permissions (UMASK)
+from emulator.files import UMASK
+
 ENV = "IMU_TRACE_CACHE"
 OFF = ("off", "0", "no", "false")
 FOLDER = ".cache"
@@ -101,17 +104,6 @@ def release_rows(a: np.ndarray, rows: int, rewind: bool = False) -> None:
     done[0] = offset // mmap.PAGESIZE * mmap.PAGESIZE if rewind else max(done[0], end)
 
 
-def _umask() -> int:
-    m = os.umask(0)
-    os.umask(m)
-    return m
-
-
-#: tempfile makes private files and folders; the cache's get the usual permissions (read once:
-#: setting the umask to read it is not thread-safe)
-_UMASK = _umask()
-
-
 def cache_root(trace: Path) -> Path | None:
     """The folder that holds the cache entries of `trace`, or None when the cache is off."""
     env = os.environ.get(ENV, "").strip()
@@ -168,7 +160,7 @@ class ColumnWriter:
         fd, name = tempfile.mkstemp(prefix=".tmp-", suffix=".npy", dir=folder)
         self.path = Path(name)
         try:
-            os.fchmod(fd, 0o666 & ~_UMASK)
+            os.fchmod(fd, 0o666 & ~UMASK)
         except OSError:
             pass
         self.f = os.fdopen(fd, "wb")
@@ -264,7 +256,7 @@ class Entry:
                 self._new = None
                 return self.folder
             self._new = Path(tempfile.mkdtemp(prefix=".tmp-", dir=self.root))
-            os.chmod(self._new, 0o777 & ~_UMASK)
+            os.chmod(self._new, 0o777 & ~UMASK)
             return self._new
         except OSError:
             return None

@@ -49,7 +49,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from emulator.image import create_beside
+from emulator.files import UMASK, create_beside
 
 from . import cache as _cache
 from . import fastcsv
@@ -1016,7 +1016,7 @@ class TraceWriter:
             try:                            # created private: the old file's mode
                 mode = stat.S_IMODE(os.stat(self.path).st_mode)      # or the usual one
             except OSError:
-                mode = 0o666 & ~_cache._UMASK
+                mode = 0o666 & ~UMASK
             try:
                 os.fchmod(fd, mode)
             except OSError:

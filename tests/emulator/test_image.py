@@ -157,7 +157,7 @@ def test_write_errors(tmp_path):
 
 def test_replacing_writes_in_place_with_the_mode_asked(tmp_path):
     import os
-    from emulator.image import replacing
+    from emulator.files import replacing
     out = tmp_path / "f.bin"
     out.write_bytes(b"old")
     with replacing(out, 0o640) as f:
@@ -168,7 +168,7 @@ def test_replacing_writes_in_place_with_the_mode_asked(tmp_path):
 
 
 def test_replacing_failed_body_keeps_the_old_file(tmp_path):
-    from emulator.image import replacing
+    from emulator.files import replacing
     out = tmp_path / "f.bin"
     out.write_bytes(b"old")
     with pytest.raises(RuntimeError):

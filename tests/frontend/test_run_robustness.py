@@ -136,6 +136,45 @@ def test_interrupted_or_failed_write_keeps_the_previous_run(tmp_path, capsys, st
         [".out.lock"]                              # no staging folder left behind
 
 
+def _folder_with(path: Path, text: str) -> None:
+    with outdir.OutputFolder(path) as folder:
+        (folder.staging / "summary.txt").write_text(text)
+        folder.commit()
+
+
+def test_interrupt_as_the_staging_folder_is_made_leaves_nothing(tmp_path, monkeypatch):
+    """Ctrl-C just after the staging folder came into being (inside the call that made it):
+    no staging folder is left, the old results stay and the lock is free again."""
+    from tests.interrupts import ctrl_c_after
+    out = tmp_path / "out"
+    _folder_with(out, "old")
+    ctrl_c_after(monkeypatch, "mkdir")
+    with pytest.raises(KeyboardInterrupt):
+        outdir.OutputFolder(out)
+    monkeypatch.undo()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "out"]
+    assert (out / "summary.txt").read_text() == "old"
+    _folder_with(out, "new")                       # not locked any more
+    assert (out / "summary.txt").read_text() == "new"
+
+
+def test_interrupt_between_the_commits_two_renames_puts_the_old_folder_back(tmp_path,
+                                                                            monkeypatch):
+    """The commit moves the old folder aside, then the staged one into place: Ctrl-C between
+    the two leaves the old results where they were, and nothing else."""
+    from tests.interrupts import ctrl_c_after
+    out = tmp_path / "out"
+    _folder_with(out, "old")
+    with pytest.raises(KeyboardInterrupt):
+        with outdir.OutputFolder(out) as folder:
+            (folder.staging / "summary.txt").write_text("new")
+            ctrl_c_after(monkeypatch, "rename")    # the first rename: the old folder aside
+            folder.commit()
+    monkeypatch.undo()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "out"]
+    assert (out / "summary.txt").read_text() == "old"
+
+
 def test_a_new_run_replaces_the_folder_whole(tmp_path, standin):
     out = tmp_path / "out"
     assert run_main(["--image", str(standin), "--seconds", "0.1", "--out", str(out)]) == 0

@@ -24,6 +24,7 @@ import argparse
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import sys
 import sysconfig
@@ -157,9 +158,9 @@ def build() -> str:
     if plain != new:
         raise RuntimeError(f"the optimised module's results differ from the plain one's "
                            f"({new[:12]} != {plain[:12]})")
-    tmp = installed.with_name(installed.name + ".pgo-new")
-    shutil.copy2(optimised, tmp)
-    os.replace(tmp, installed)
+    from emulator.files import replacing
+    with replacing(installed, stat.S_IMODE(os.stat(optimised).st_mode)) as f:
+        f.write(optimised.read_bytes())
     return (f"profile-guided build of the compiled core installed ({installed.name}; "
             f"results the same)")
 

@@ -45,7 +45,7 @@ CODE_CACHE_ENTRIES = 16384
 #: process: a code object depends on its source only (our choice: a run's second board, a batch
 #: worker's next run, compiles nothing it has compiled before)
 CODE_OBJECTS_KEPT = 4096
-_CODE_OBJECTS: dict[str, object] = {}
+_CODE_OBJECTS: dict[tuple[str, bool], object] = {}     # (source, tidied) -> code
 
 from .decode import Decoded, ShortFloat, Target, decode
 from .asm.operands import Direct, Imm, Indirect, Reg
@@ -181,6 +181,20 @@ INLINE_TIMED_RAM = False
 #: at once (CPU._resume; the instance's resume_after_attention).  Not a hardware fact: the same
 #: run without the way out and in (off: the loop ends; tests/emulator/test_timing_steady.py)
 RESUME_AFTER_ATTENTION = True
+#: when the hot loop's limit is an event's cycle, it fires the events due itself and goes on
+#: when run() would start it again at once (no interrupt to take, ...: CPU._resume; the
+#: instance's events_in_loop).  Not a hardware fact: the same run without the way out and in
+#: (off: the loop ends and run() fires them; tests/emulator/test_timing_steady.py)
+EVENTS_IN_LOOP = True
+#: the untimed hot loop runs a delayed branch's slots itself (CPU._slots; the instance's
+#: slots_in_loop).  Not a hardware fact: what run() and `_step` would do, with less work (off:
+#: the loop ends and `_step` runs each slot; tests/emulator/test_timing_steady.py)
+SLOTS_IN_LOOP = True
+#: each handler's source is made smaller before it is compiled (_tidy: copies and literals
+#: propagated, the flag update of a Z/N-only flag word without its latches; the instance's
+#: tidy_handlers).  Not a hardware fact: the same results in fewer steps (off: the source as
+#: generated; tests/emulator/test_timing_steady.py)
+TIDY_HANDLERS = True
 #: superblocks (CPU._block): a straight-line run of instructions compiled into one function from
 #: the handlers' source, its bookkeeping (cycles, instruction count, the timed loop's steady-path
 #: placement, profile) summed.  Not a hardware fact: the same run with less work (the instance's
@@ -364,6 +378,10 @@ class CPU:
         self.place_fetch_only = PLACE_FETCH_ONLY
         self._inline_ram = INLINE_TIMED_RAM
         self.resume_after_attention = RESUME_AFTER_ATTENTION
+        self.events_in_loop = EVENTS_IN_LOOP
+        self.slots_in_loop = SLOTS_IN_LOOP
+        self.tidy_handlers = TIDY_HANDLERS
+        self._run_end = 0                 # the cycle run() runs to (the hot loops' events)
         self._fast_mode = False           # the timed loop charges the current instruction itself
         self._placed: list = []           # its internal slots taken directly (see _place)
         self._placed_at = None
@@ -669,6 +687,7 @@ class CPU:
                 sched.now = target
                 continue
             limit = min(nxt, end)
+            self._run_end = end
             try:
                 if self._rpts and self._rpts_nops(limit):
                     pass
@@ -800,6 +819,62 @@ class CPU:
         if r[REG_IF] & r[REG_IE] & CPU_INT_MASK and r[REG_ST] & ST_GIE:
             return 0
         return limit
+
+    def _slots(self, pc: int, cycle: int, limit: int) -> tuple[int, int, int]:
+        """The untimed hot loop after a delayed branch (the slots start at pc, at `cycle`): the
+        slots run here one after another as run() would give each to `_step` - no interrupt
+        between them, the events due before each fired - while each is an ordinary one: no
+        halt, IDLE, RPTS, observer, breakpoint or LOPOWER, not a block repeat's end (ST.RM off),
+        not an instruction a slot may not hold (that one's violation is `_step`'s).  The slots
+        left, if any, go to `_step` as before (self._delay says how many).  Returns (the PC to go
+        on at, the cycle, the instructions run); `limit` is the run's end."""
+        if not self.slots_in_loop:
+            return pc, cycle, 0
+        r = self.r
+        hc = self.code
+        sched = self.sched
+        prof = self.profile
+        k = 0
+        while self._delay:
+            if self.halt_pending or self.idle or self._rpts or self._observers or \
+                    self.lowpower or self.breakpoints or r[REG_ST] & ST_RM or cycle >= limit:
+                break
+            word = self.bus.peek(pc)
+            d = _SLOT_DECODED.get(word)
+            if d is None:
+                d = decode(word, pc)
+                if len(_SLOT_DECODED) < CODE_CACHE_ENTRIES:
+                    _SLOT_DECODED[word] = d
+            if d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
+                break
+            if INT_PIN_MODE == "level":
+                r[REG_IF] |= ~self.pins & 0xF       # as run()'s _check_interrupts before each
+            if sched.next_cycle() <= cycle:
+                self.pc = pc
+                self.cycles = cycle
+                self.pc_of_current_instruction = pc
+                sched.run_due(cycle)
+                continue                    # (the checks again: an event may have halted)
+            try:
+                h, c = hc[pc]
+            except KeyError:
+                h, c = self._compile(pc)
+            self.pc_of_current_instruction = pc
+            sched.now = cycle
+            npc = h()
+            if prof is not None:
+                prof[pc] = prof.get(pc, 0) + c
+            cycle += c
+            k += 1
+            # the delayed branch's own handler set _delay = 3; each slot counts down
+            self._delay -= 1
+            if self._delay == 0 and self._delay_target is not None:
+                npc = self._delay_target
+                self._delay_target = None
+            pc = npc
+        self.pc = pc
+        self.cycles = cycle
+        return pc, cycle, k
 
     _timed = _loops.method("_timed", globals())
     _rptb_end = _loops.method("_rptb_end", globals())
@@ -1651,12 +1726,13 @@ class CPU:
         src = _generate(d)
         if self._trp is not None and self._inline_ram:
             src = _inline_timed(src)
-        code = _CODE_OBJECTS.get(src)
+        tidy = self.tidy_handlers
+        code = _CODE_OBJECTS.get((src, tidy))
         if code is None:
-            code = compile(src, f"<c3x 0x{pc:06x}>", "exec")
+            code = compile(_tidy(src) if tidy else src, f"<c3x 0x{pc:06x}>", "exec")
             if len(_CODE_OBJECTS) >= CODE_OBJECTS_KEPT:
                 _CODE_OBJECTS.clear()
-            _CODE_OBJECTS[src] = code
+            _CODE_OBJECTS[src, tidy] = code
         loc = {}
         exec(code, self._ns, loc)
         h = loc["h"]
@@ -1796,40 +1872,107 @@ def _inline_timed(src: str) -> str:
 
 
 _TEMP = re.compile(r"[a-z]+[0-9]+")
-_LITERAL = re.compile(r"(0x[0-9a-fA-F]+|[0-9]+)")
 _SIMPLE_ASSIGN = re.compile(r"^([a-z]+[0-9]+) = ([a-z]+[0-9]+|0x[0-9a-fA-F]+|[0-9]+)$")
+_TEMP_WORD = re.compile(r"\b[a-z]+[0-9]+\b")
+#: the temporaries a line assigns (`t = ...`, `t1, t2 = ...`)
+_ASSIGNED = re.compile(r"(?:^|, |\b)([a-z]+[0-9]+)(?=(?:, [a-z]+[0-9]+)* = )")
 
 
 def _simplify(body: list) -> list:
-    """A handler's body (its lines, the final return included) for a superblock, smaller: a
-    generated temporary assigned once, unconditionally, a literal or another such temporary is
-    replaced by it where it is read (Python folds what becomes constant), and a temporary
-    assigned once and never read is dropped with its line when it is a literal.  Exact: such a
+    """A handler's body (its lines, the final return included) smaller: a generated temporary
+    assigned once, unconditionally, a literal or another such temporary is replaced by it where
+    it is read (Python folds what becomes constant) and its line dropped.  Exact: such a
     temporary is never written again, and the handlers' temporaries are local to one
-    instruction."""
+    instruction.  One pass: a line is rewritten with the replacements found above it."""
+    assigned: dict = {}
+    for ln in body:
+        for name in _ASSIGNED.findall(ln):
+            assigned[name] = assigned.get(name, 0) + 1
+    subs: dict = {}
+    out = []
+    for ln in body:
+        if subs:
+            ln = _TEMP_WORD.sub(lambda m: subs.get(m.group(), m.group()), ln)
+        m = _SIMPLE_ASSIGN.match(ln)
+        if m is not None and assigned.get(m.group(1)) == 1:
+            val = m.group(2)
+            if not _TEMP.fullmatch(val) or assigned.get(val) == 1:
+                subs[m.group(1)] = val
+                continue
+        out.append(ln)
+    return out
+
+
+#: a flag word that holds at most Z and N: the tests of the result an integer logic/load sets,
+#: and fpu.ldf_flags (N and Z of a loaded float)
+_ZN_ONLY = re.compile(r"^(nf[0-9]+) = (\((\w+) == 0\) << 2 \| \(\3 >> 31\) << 3|ldf_flags\(.*\))$")
+#: the status register's update from a flag word (_Gen.set_flags), its latches included
+_ST_UPDATE = re.compile(r"^r\[21\] = r\[21\] & (0x[0-9a-f]+) \| \((nf[0-9]+) & 0x1e\)"
+                        r" \| \(\2 & 2\) << 4 \| \(\2 & 16\) << 2$")
+
+
+_ASSIGN_TO = re.compile(r"^( *)([a-z]+[0-9]+) = (.*)$")
+_CALL = re.compile(r"[A-Za-z_][A-Za-z_0-9]*\(")
+
+
+def _drop_dead(body: list) -> list:
+    """`body` without the assignments to a generated temporary that nothing reads: a line
+    `t = expr` at the body's level, or the only line of an `if cond:` (dropped with it), where
+    neither expr nor cond calls anything (so has no effect but its value: the handlers' names
+    are locals, registers and literals; a call may read a device).  Exact: the value is never
+    read.  (CMPI's result, for one: its flags are all it keeps.)"""
     body = list(body)
     while True:
-        assigned: dict = {}
+        targets: dict = {}
         for i, ln in enumerate(body):
-            for name in re.findall(r"(?:^|, |\b)([a-z]+[0-9]+)(?=(?:, [a-z]+[0-9]+)* = )", ln):
-                assigned.setdefault(name, []).append(i)
-        done = True
-        for i, ln in enumerate(body):
-            m = _SIMPLE_ASSIGN.match(ln)
-            if m is None or len(assigned.get(m.group(1), ())) != 1:
+            m = _ASSIGN_TO.match(ln)
+            if m:
+                targets.setdefault(m.group(2), []).append(i)
+        seen: dict = {}
+        for ln in body:
+            for w in _TEMP_WORD.findall(ln):
+                seen[w] = seen.get(w, 0) + 1
+        drop = set()
+        for name, where in targets.items():
+            if seen.get(name, 0) > len(where):         # read somewhere
                 continue
-            name, val = m.group(1), m.group(2)
-            if _TEMP.fullmatch(val) and len(assigned.get(val, ())) != 1:
-                continue
-            pat = re.compile(rf"\b{name}\b")
-            rest = body[i + 1:]
-            body = body[:i] + [pat.sub(val if _LITERAL.fullmatch(val) is None or
-                                       not val.startswith("-") else f"({val})", r)
-                               for r in rest]
-            done = False
-            break
-        if done:
+            lines = set()
+            for i in where:
+                ind, rhs = _ASSIGN_TO.match(body[i]).group(1, 3)
+                if _CALL.search(rhs):
+                    break
+                if not ind:
+                    lines.add(i)
+                    continue
+                outer = ind[:-4]
+                head = body[i - 1] if i else ""
+                after = body[i + 1] if i + 1 < len(body) else ""
+                if head.startswith(outer + "if ") and head.endswith(":") and \
+                        len(head) - len(head.lstrip()) == len(outer) and \
+                        not _CALL.search(head) and len(after) - len(after.lstrip()) < len(ind):
+                    lines.update((i - 1, i))
+                    continue
+                break
+            else:
+                drop |= lines
+        if not drop:
             return body
+        body = [ln for i, ln in enumerate(body) if i not in drop]
+
+
+def _tidy(src: str) -> str:
+    """A handler's source (`def h():` and its body), smaller for the same result: `_simplify`,
+    then the status update from a flag word known to hold at most Z and N (bits within the
+    0x1e the update writes) takes the word as it is, without the V and UF latches (LV, LUF:
+    the word's V and UF are 0, and OR-ing 0 changes nothing)."""
+    lines = src.splitlines()
+    body = _drop_dead(_simplify([ln[4:] for ln in lines[1:]]))
+    zn = {m.group(1) for m in map(_ZN_ONLY.match, body) if m}
+    for i, ln in enumerate(body):
+        m = _ST_UPDATE.match(ln)
+        if m and m.group(2) in zn:
+            body[i] = f"r[21] = r[21] & {m.group(1)} | {m.group(2)}"
+    return lines[0] + "\n" + "".join(f"    {ln}\n" for ln in body)
 
 
 def _flagmask(flags: str) -> int:

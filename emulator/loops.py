@@ -140,12 +140,13 @@ def resume(also: str = "") -> str:
 
 
 @_piece
-def block_end(next_known: bool = False, back: bool = False, also: str = "") -> str:
+def block_end(next_known: bool = False, back: bool = False, also: str = "",
+              slots: bool = False) -> str:
     """The block end after an instruction at pc (next PC npc): RE and RM as at the loop's start
     (re_, re1: RE and RE + 1, -5 when no block repeat is on) unless the instruction called for
     attention, when it may have written ST/RS/RE/RC: then the live registers decide, as in _step.
     `next_known`: npc is known to be pc + 1 here; `back`: note a jump back (rptb_count);
-    `also`: as resume's."""
+    `also`: as resume's; `slots`: a delayed branch's slots run here (CPU._slots, untimed)."""
     return _fill("""
         if {test} or not lim[0]:
             # the block end (RE and RM as at the loop's start); when this instruction
@@ -156,10 +157,36 @@ def block_end(next_known: bool = False, back: bool = False, also: str = "") -> s
                 @rptb_count(back={back_arg})
             if not lim[0]:
                 # a call for attention: go on here when run() would come straight back
+                {slots}
                 @resume(also={also})
         """, test="pc == re_" if next_known else "npc == re1 and pc == re_",
                  live=LIVE_END.replace(" and npc == pc + 1", "") if next_known else LIVE_END,
-                 back="back = False" if back else "", back_arg=repr(back), also=repr(also))
+                 back="back = False" if back else "", back_arg=repr(back), also=repr(also),
+                 slots=_fill("""
+                     if self._delay:
+                         npc, cyc, k = self._slots(npc, cyc, end)
+                         n += k
+                     """) if slots else "")
+
+
+@_piece
+def fire_due() -> str:
+    """The loop's limit was an event's cycle (not the run's end, not a call for attention): fire
+    what is due as run() would (CPU._fire_due, the CPU's state left as the loop's end leaves it)
+    and go on when run() would start the loop again at once (CPU._resume), else end."""
+    return _fill("""
+        self.pc = pc
+        self.cycles = cyc
+        self.instructions += n
+        n = 0
+        self.pc_of_current_instruction = pc
+        sched.run_due(cyc)
+        sched.now = cyc
+        limit = lim[0] = self._resume(end, cyc)
+        if not limit:
+            break
+        re_, re1 = self._block_end()
+        """)
 
 
 @_piece
@@ -460,6 +487,8 @@ def _fast(self, limit: int) -> None:
     tracing = self._traces
     blocks = self._block_table(False, prof, tracing) if self.superblocks or tracing \\
         else None
+    end = self._run_end
+    events_here = self.events_in_loop
     @tables(owner="_trace_prof_u")
     try:
         while tracing and cyc < lim[0]:
@@ -490,11 +519,15 @@ def _fast(self, limit: int) -> None:
                         break       # (the block went back: a trace may start there)
                     continue
                 pc = npc
-        while blocks is None and cyc < lim[0]:
-            # without superblocks: the loop below without their tests
-            @step_u()
-            @block_end()
-            pc = npc
+        while blocks is None:
+            while cyc < lim[0]:
+                # without superblocks: the loop below without their tests
+                @step_u()
+                @block_end(slots=True)
+                pc = npc
+            if not lim[0] or cyc >= end or not events_here:
+                break
+            @fire_due()
         while not tracing and cyc < lim[0]:
             res = None
             if blocks is not None:

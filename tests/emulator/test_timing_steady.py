@@ -51,6 +51,8 @@ def _shortcuts(cpu, on: bool) -> None:
         cpu.timing.steady_path = on
     cpu.rpts_nop_batch = on
     cpu.resume_after_attention = on
+    cpu.events_in_loop = on
+    cpu.slots_in_loop = on
 
 
 def _board(steady: bool, seconds: float, timing: bool = True):
@@ -160,3 +162,93 @@ def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
     # hand count: 2 + 3 passes of 68 (RPTS n runs its instruction n + 1 times: 41 + 1 + 3 +
     # 6 + 8 repeats, 5 RPTS, ADDI, STI, SUBI, BNZ) + IDLE
     assert instructions == 2 + 3 * 68 + 1
+
+
+DELAY_PROGRAM = """
+        .text
+        .space 64               ; (the vectors)
+start:  ldi 0, r0
+        ldi 0, r2
+        ldi 0, r7
+        ldi 5, r4
+outer:  ldi 30, ar1
+loop:   addi 1, r0
+        dbd ar1, loop
+        addi 2, r2
+        sti r2, *ar2
+        nop
+        brd next
+        ldi 3, r3
+        addi r3, r0
+        subi 1, r0
+next:   subi 1, r4
+        bnzd outer
+        nop
+        nop
+        nop
+        ldi 0, ie
+        idle
+isr:    addi 1, r7
+        reti
+"""
+
+
+@pytest.mark.parametrize("timing", [False, True])
+@pytest.mark.parametrize("chunk", [None, 7])
+def test_delay_slots_and_events_in_the_loop_same_as_run(timing, chunk):
+    """Delayed branches (DBD, BRD, BcondD: their slots a store, loads and ALU operations) while
+    timer 0 interrupts every few dozen cycles, the whole run or a run stopped every few cycles
+    (ends inside the slots): the untimed loop's own slots and events (CPU._slots,
+    CPU.events_in_loop) against `_step` and run() for each."""
+    from emulator.asm import assemble
+    from emulator.onchip import T_CLKSRC, T_GO, T_HLD, TIMER_BASES
+    isr = assemble(DELAY_PROGRAM, "<t>").image.symbols["isr"].value
+    out = []
+    steps = []
+    for on, events in ((True, True), (False, False), (True, False)):
+        cpu = bench._machine(DELAY_PROGRAM, timing, 0, "python")
+        _shortcuts(cpu, on)
+        cpu.events_in_loop = events
+        cpu.set_reg("ar2", RAM1_START)
+        cpu.bus.poke(9, isr)                                # TINT0's vector
+        cpu.set_reg("ie", 0x100)                            # ETINT0
+        cpu.set_reg("st", cpu.reg("st") | 0x2000)           # GIE
+        cpu.bus.write(TIMER_BASES[0] + 8, 23)
+        cpu.bus.write(TIMER_BASES[0], T_GO | T_HLD | T_CLKSRC)
+        n_steps = [0]
+        step = cpu._step
+
+        def counted():
+            n_steps[0] += 1
+            return step()
+        cpu._step = counted
+        fired = [0]
+        fire_due = cpu._fire_due
+
+        def fire_counted():
+            fired[0] += 1
+            return fire_due()
+        cpu._fire_due = fire_counted
+        log = []
+        _record_starts(cpu, log)
+        if chunk is None:
+            reason = cpu.run(100_000)
+        else:
+            for _ in range(100_000):
+                reason = cpu.run(chunk)
+                if reason is not None:
+                    break
+        out.append((reason, list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions,
+                    cpu.take_profile(), log, cpu.timing.totals if timing else None,
+                    cpu.bus.peek(RAM1_START)))
+        steps.append((n_steps[0], fired[0]))
+    assert out[0] == out[1] == out[2]
+    reason, r = out[0][:2]
+    assert reason == "idle"
+    # hand count: 5 passes of +31 (the DB loop, AR1 = 30 down to -1) + 3 - 1 in R0, +2 x 31 in
+    # R2 (stored by the slot's STI), R4 counted down to 0; the timer interrupted some passes
+    assert (r[0], r[2], r[4]) == (165, 310, 0)
+    assert r[7] > 3
+    if not timing:
+        assert steps[0][0] < steps[1][0] / 2        # the slots ran in the loop
+        assert steps[0][1] < steps[2][1]            # and events fired there (run() fired fewer)

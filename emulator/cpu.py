@@ -1903,14 +1903,6 @@ def _simplify(body: list) -> list:
     return out
 
 
-#: a flag word that holds at most Z and N: the tests of the result an integer logic/load sets,
-#: and fpu.ldf_flags (N and Z of a loaded float)
-_ZN_ONLY = re.compile(r"^(nf[0-9]+) = (\((\w+) == 0\) << 2 \| \(\3 >> 31\) << 3|ldf_flags\(.*\))$")
-#: the status register's update from a flag word (_Gen.set_flags), its latches included
-_ST_UPDATE = re.compile(r"^r\[21\] = r\[21\] & (0x[0-9a-f]+) \| \((nf[0-9]+) & 0x1e\)"
-                        r" \| \(\2 & 2\) << 4 \| \(\2 & 16\) << 2$")
-
-
 _ASSIGN_TO = re.compile(r"^( *)([a-z]+[0-9]+) = (.*)$")
 _CALL = re.compile(r"[A-Za-z_][A-Za-z_0-9]*\(")
 
@@ -1962,16 +1954,9 @@ def _drop_dead(body: list) -> list:
 
 def _tidy(src: str) -> str:
     """A handler's source (`def h():` and its body), smaller for the same result: `_simplify`,
-    then the status update from a flag word known to hold at most Z and N (bits within the
-    0x1e the update writes) takes the word as it is, without the V and UF latches (LV, LUF:
-    the word's V and UF are 0, and OR-ing 0 changes nothing)."""
+    then `_drop_dead`."""
     lines = src.splitlines()
     body = _drop_dead(_simplify([ln[4:] for ln in lines[1:]]))
-    zn = {m.group(1) for m in map(_ZN_ONLY.match, body) if m}
-    for i, ln in enumerate(body):
-        m = _ST_UPDATE.match(ln)
-        if m and m.group(2) in zn:
-            body[i] = f"r[21] = r[21] & {m.group(1)} | {m.group(2)}"
     return lines[0] + "\n" + "".join(f"    {ln}\n" for ln in body)
 
 
@@ -1989,6 +1974,9 @@ class _Gen:
         self.nxt = (d.address + 1) & ADDRESS_MASK
         self.lines: list[str] = []
         self.n = 0
+        #: the bits a flag word may hold (C 1, V 2, Z 4, N 8, UF 16), where the code that made
+        #: it says (set_flags: no latch of a bit the word never holds)
+        self.nf_bits: dict[str, int] = {}
 
     def tmp(self, p="t"):
         self.n += 1
@@ -2090,14 +2078,18 @@ class _Gen:
             self.emit(f"r[{n}] = {expr}")
 
     def set_flags(self, mask: int, nf: str) -> None:
+        """ST's bits `mask` from the flag word nf, V and UF also latched into LV and LUF; bits
+        nf is known never to hold (nf_bits) need no masking or latch."""
         if not mask:
             return
+        bits = self.nf_bits.get(nf, 0x1F)
         latch = ""
-        if mask & ST_V:
+        if mask & ST_V and bits & 2:
             latch += f" | ({nf} & 2) << 4"
-        if mask & ST_UF:
+        if mask & ST_UF and bits & 16:
             latch += f" | ({nf} & 16) << 2"
-        self.emit(f"r[21] = r[21] & {~mask & M32:#x} | ({nf} & {mask:#x}){latch}")
+        word = nf if not bits & ~mask else f"({nf} & {mask:#x})"
+        self.emit(f"r[21] = r[21] & {~mask & M32:#x} | {word}{latch}")
 
     # -- integer ALU ------------------------------------------------------------------------------
     def int_op(self, kind: str, x: str, y: str, flags: bool) -> tuple[str, str | None]:
@@ -2116,11 +2108,13 @@ class _Gen:
             e(f"{res} = {expr}")
             if flags:
                 e(f"{nf} = {zn}")
+                self.nf_bits[nf] = 0xC
         elif kind in ("ash", "lsh"):
             c, v = self.tmp("c"), self.tmp("v")
             e(f"{res}, {c}, {v} = {kind}({X}, (({Y} & 0x7F) ^ 0x40) - 0x40)")
             if flags:
-                e(f"{nf} = {c} | {v} << 1 | {zn}")
+                e(f"{nf} = {c} | {v} << 1 | {zn}")      # (_ash/_lsh: c and v are 0 or 1)
+                self.nf_bits[nf] = 0xF
         elif kind in ("rol", "rolc", "ror", "rorc"):
             expr = {"rol": f"({X} << 1 | {X} >> 31) & 0xFFFFFFFF",
                     "rolc": f"({X} << 1 | (r[21] & 1)) & 0xFFFFFFFF",
@@ -2130,6 +2124,7 @@ class _Gen:
             e(f"{res} = {expr}")
             if flags:
                 e(f"{nf} = ({cout}) | {zn}")
+                self.nf_bits[nf] = 0xD
         elif kind == "subc":
             t = self.tmp("t")
             e(f"{t} = {X} - {Y}")
@@ -2138,6 +2133,7 @@ class _Gen:
             e(f"{res} = {Y}")
             if flags:
                 e(f"{nf} = {zn}")
+                self.nf_bits[nf] = 0xC
         else:
             raise AssertionError(kind)
         return res, nf
@@ -2181,6 +2177,7 @@ class _Gen:
             e(f"{c} = 0", 1)
         z = f"({t} == 0)" if isa.INT_OVERFLOW_Z == "exact" else f"({res} == 0)"
         e(f"{nf} = {carry}v << 1 | {z} << 2 | ({t} < 0) << 3")
+        self.nf_bits[nf] = 0xF if carry else 0xE       # (the carry rules give 0 or 1)
 
     # -- float ALU ---------------------------------------------------------------------------------
     def flt_op(self, kind: str, x: str | None, y: str) -> tuple[str, str]:
@@ -2192,6 +2189,7 @@ class _Gen:
         elif kind == "ldf":
             self.emit(f"{res} = {y}")
             self.emit(f"{nf} = ldf_flags({res})")
+            self.nf_bits[nf] = 0xC                  # (fpu.ldf_flags: N and Z)
         else:
             raise AssertionError(kind)
         return res, nf

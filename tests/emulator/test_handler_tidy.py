@@ -35,16 +35,24 @@ def test_cmpi_keeps_only_its_flags():
     assert any(ln.startswith("r[21] = ") for ln in tidy) and tidy[-1] == f"return {CODE + 1}"
 
 
-def test_ldi_flag_word_without_latches():
-    """LDI *+AR7(32), R0 sets N and Z from the value and clears V and UF: the status update
-    takes the flag word as it is (no LV/LUF terms: the word's V and UF are 0), and the copies
-    between the loaded word and the result are gone."""
-    word = 0x08400720
-    tidy = _body(cpu_mod._tidy(_source(word)))
-    st = [ln for ln in tidy if ln.startswith("r[21] = ")]
-    assert len(st) == 1 and "<< 4" not in st[0] and "<< 2" not in st[0].split("|", 1)[1]
-    assert st[0].startswith("r[21] = r[21] & 0xffffffe1 | nf")
-    assert len(tidy) < len(_body(_source(word)))
+def test_status_updates_latch_only_what_the_flag_word_can_hold():
+    """The generator's status update (_Gen.set_flags) latches V into LV and UF into LUF only
+    when the flag word can hold them: LDI *+AR7(32), R0 sets N and Z and clears V and UF (no
+    latch, the word as it is); CMPI's word holds C, V, Z, N (V latched, no UF latch); ADDF's
+    comes from the float unit (both latched).  The copies between LDI's loaded word and its
+    result are gone once tidied."""
+    def st(word):
+        lines = [ln for ln in _body(_source(word)) if ln.startswith("r[21] = ")]
+        assert len(lines) == 1
+        return lines[0]
+    ldi = st(0x08400720)
+    assert ldi.startswith("r[21] = r[21] & 0xffffffe1 | nf") and "<<" not in ldi
+    cmpi = st(0x04E000FF)
+    assert "& 2) << 4" in cmpi and "& 16) << 2" not in cmpi
+    addf = st(0x01E1F000)
+    assert decode(0x01E1F000, CODE).mnemonic == "addf"
+    assert "& 2) << 4" in addf and "& 16) << 2" in addf
+    assert len(_body(cpu_mod._tidy(_source(0x08400720)))) < len(_body(_source(0x08400720)))
 
 
 def test_a_dead_value_that_calls_stays():

@@ -33,6 +33,7 @@ takes a scalar path with the same float64 operations, so the same word and OTR a
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -227,4 +228,4 @@ class Ad1671:
     def signal(self, name: str):
         if name not in self.SIGNALS:
             raise KeyError(f"{self.name} has no signal {name!r}")
-        return lambda: bool(getattr(self, name))
+        return functools.partial(getattr, self, name)   # (busy, dav and otr are kept as bools)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from . import messages
 
@@ -57,8 +58,9 @@ class MuxConfig:
     inputs: dict[int, MuxInput] = field(default_factory=dict)   # unlisted inputs: not connected
 
 
-@dataclass(frozen=True)
-class MuxSample:
+class MuxSample(NamedTuple):
+    """The multiplexer's output at a converter's sampling instant (a named tuple: one is made
+    per conversion)."""
     volts: float           # output voltage at the sample instant, not-yet-settled blend included
     input_no: int
     enabled: bool

@@ -41,14 +41,14 @@ class StatusPort:
         self.name = name
         self.ctx = ctx
         self.address = address
-        self._sources = sorted(sources.items())
+        self._sources = [(1 << bit, source) for bit, source in sorted(sources.items())]
         self._fill = (0xFFFFFFFF & ~((1 << width) - 1)) if undriven else 0
 
     def value(self) -> int:
         v = 0
         for bit, source in self._sources:
             if source():
-                v |= 1 << bit
+                v |= bit
         return v
 
     def read(self, addr: int) -> int:

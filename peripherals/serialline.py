@@ -43,7 +43,7 @@ from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, NamedTuple
 
 from emulator.sched import Scheduler
 
@@ -349,8 +349,8 @@ class SerialLine:
         self.set_break_at(self._in(t), on)
 
 
-@dataclass(frozen=True)
-class ReceivedChar:
+class ReceivedChar(NamedTuple):
+    """One character a receiver sampled (a named tuple: one is made per character)."""
     value: int
     parity_error: bool
     framing_error: bool
@@ -500,9 +500,9 @@ class AsyncReceiver:
 # Host ends
 # --------------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class HostByte:
-    """One character decoded by the host: `time_s` is the end of its stop bit as the host sees it."""
+class HostByte(NamedTuple):
+    """One character decoded by the host: `time_s` is the end of its stop bit as the host sees it
+    (a named tuple: one is made per character)."""
     time_s: float
     value: int
     framing_error: bool = False

@@ -399,12 +399,12 @@ class Usart8251:
         return self._levels()[self.LINES.index(line)]
 
     def signal(self, line: str):
-        """A callable giving the current level of an output pin (for the status port): pin(line)
-        with the line's place in LINES found once."""
+        """A callable giving the current level of an output pin (for the status port): the level
+        _update_pins last drove, which runs after every change of the status or the command (so
+        it is pin(line), without working the levels out again at each status-port read)."""
         self.pin(line)
         k = self.LINES.index(line)
-        levels = self._levels
-        return lambda: levels()[k]
+        return lambda: self._pins[k]
 
     def _update_pins(self) -> None:
         """Drive every output line whose level changed (in LINES order); pin() says each level."""

@@ -195,6 +195,12 @@ SLOTS_IN_LOOP = True
 #: tidy_handlers).  Not a hardware fact: the same results in fewer steps (off: the source as
 #: generated; tests/emulator/test_timing_steady.py)
 TIDY_HANDLERS = True
+#: the untimed loop keeps the profile (cycles by address, when kept: the budget meter) by
+#: straight-line runs: a run is counted once where it ends (CPU._runs), and the counts are
+#: folded in with each address's cycles before anything is compiled again or the profile is
+#: read, instead of a dict update per instruction (the instance's run_profile).  Not a hardware
+#: fact: the same profile with less work (off: per instruction; tests/emulator/test_timing_steady.py)
+RUN_PROFILE = True
 #: superblocks (CPU._block): a straight-line run of instructions compiled into one function from
 #: the handlers' source, its bookkeeping (cycles, instruction count, the timed loop's steady-path
 #: placement, profile) summed.  Not a hardware fact: the same run with less work (the instance's
@@ -316,9 +322,10 @@ def _block_switch(attr: str, doc: str) -> property:
 class CPU:
     """See the module docstring.  `mode` is the MCBL/MP pin: "microprocessor" or "bootloader"."""
     #: not machine state (emulator/snapshot.py): the debugger's breakpoints and observers, the
-    #: run loop built for them, the compiled instructions (the bus drops a changed page's)
-    _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_blocks", "_blk_seen",
-                      "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src", "_trace_prof",
+    #: run loop built for them, the compiled instructions (the bus drops a changed page's) and
+    #: their cycles (_snapshot_taking folds the runs counted with them first)
+    _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_cyc_of", "_blocks",
+                      "_blk_seen", "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src", "_trace_prof",
                       "_trace_prof_u")
 
     def __init__(self, bus: Bus, sched, mode: str = "microprocessor", onchip: bool = True):
@@ -381,6 +388,7 @@ class CPU:
         self.events_in_loop = EVENTS_IN_LOOP
         self.slots_in_loop = SLOTS_IN_LOOP
         self.tidy_handlers = TIDY_HANDLERS
+        self.run_profile = RUN_PROFILE
         self._run_end = 0                 # the cycle run() runs to (the hot loops' events)
         self._fast_mode = False           # the timed loop charges the current instruction itself
         self._placed: list = []           # its internal slots taken directly (see _place)
@@ -391,7 +399,12 @@ class CPU:
         #: as (LOG_INTERRUPT, bit, cycles before, cycles after, entry cycles, TINT0's last match
         #: or -1) and (LOG_IDLE, 0, cycles before, cycles after, 0, -1); and cycles per PC
         self.log: list | None = None
-        self.profile: dict | None = None
+        self._profile: dict | None = None
+        #: the untimed loop's profile by straight-line runs (RUN_PROFILE): first address -> {last
+        #: address: times run}, folded into the profile with each address's cycles as compiled
+        #: (_cyc_of) before anything is compiled again or the profile is read
+        self._runs: dict[int, dict[int, int]] = {}
+        self._cyc_of: dict[int, int] = {}
         self._idle_at = None              # an IDLE ran: its start cycle, to log when it ends
         self.violations: list[str] = []
         self.on_violation = None          # callback(message) (the board's violation context)
@@ -609,6 +622,36 @@ class CPU:
     def take_profile(self) -> dict:
         out, self.profile = self.profile, {}
         return out
+
+    @property
+    def profile(self) -> dict | None:
+        """Cycles by address (None: not kept), the untimed loop's runs folded in."""
+        if self._runs:
+            self._fold_runs()
+        return self._profile
+
+    @profile.setter
+    def profile(self, value: dict | None) -> None:
+        if self._runs:
+            self._fold_runs()
+        self._profile = value
+
+    def _fold_runs(self) -> None:
+        """Add the untimed loop's counted runs to the profile: a run from address a to b counted
+        k times adds k times each address's cycles (as compiled, _cyc_of) to it."""
+        prof = self._profile
+        cyc_of = self._cyc_of
+        for first, ends in self._runs.items():
+            for last, k in ends.items():
+                for a in range(first, last + 1):
+                    prof[a] = prof.get(a, 0) + k * cyc_of[a]
+        self._runs.clear()
+
+    def _snapshot_taking(self) -> None:
+        """emulator/snapshot.py is about to record the machine: no runs pending (their cycles
+        are the compiled code's, which a snapshot does not hold)."""
+        if self._runs:
+            self._fold_runs()
 
     def _log_interrupt(self, bit: int, before: int) -> None:
         match = -1
@@ -833,7 +876,7 @@ class CPU:
         r = self.r
         hc = self.code
         sched = self.sched
-        prof = self.profile
+        prof = self._profile
         k = 0
         while self._delay:
             if self.halt_pending or self.idle or self._rpts or self._observers or \
@@ -855,10 +898,10 @@ class CPU:
                 self.pc_of_current_instruction = pc
                 sched.run_due(cycle)
                 continue                    # (the checks again: an event may have halted)
-            try:
-                h, c = hc[pc]
-            except KeyError:
-                h, c = self._compile(pc)
+            entry = hc.get(pc)
+            if entry is None:
+                break                       # (compiled by `_step`: none while a run is counted)
+            h, c = entry
             self.pc_of_current_instruction = pc
             sched.now = cycle
             npc = h()
@@ -914,8 +957,8 @@ class CPU:
             model.note_nops(k)
         self.pc_of_current_instruction = pc
         self.sched.now = self.cycles + k - 1         # as after the last of them
-        if self.profile is not None:
-            self.profile[pc] = self.profile.get(pc, 0) + k
+        if self._profile is not None:
+            self._profile[pc] = self._profile.get(pc, 0) + k
         self.cycles += k
         self.instructions += k
         r[REG_RC] = rc - k
@@ -973,8 +1016,8 @@ class CPU:
             if model is not None:
                 model.advance(c * (LOPOWER_FACTOR - 1))
             c *= LOPOWER_FACTOR
-        if self.profile is not None:
-            self.profile[pc] = self.profile.get(pc, 0) + c
+        if self._profile is not None:
+            self._profile[pc] = self._profile.get(pc, 0) + c
         self.cycles += c
         self.instructions += 1
         if self.r[REG_ST] & ST_RM:
@@ -1717,7 +1760,11 @@ class CPU:
         return (x & 0xFF000000) | rev24((rev24(x & 0xFFFFFF) + rev24(ir0 & 0xFFFFFF)) & 0xFFFFFF)
 
     def _compile(self, pc: int):
-        """Decode the word at pc and build its handler; cached unless it came from a device."""
+        """Decode the word at pc and build its handler; cached unless it came from a device.  (The
+        untimed loop's counted runs are folded into the profile first: their cycles are the
+        code's as it was compiled.)"""
+        if self._runs:
+            self._fold_runs()
         bus = self.bus
         self.pc_of_current_instruction = pc     # a fetch the bus reports is this instruction's
         region = bus.region_at(pc)
@@ -1761,7 +1808,9 @@ class CPU:
         if region is not None and region.device is None:
             if len(self.code) >= CODE_CACHE_ENTRIES:
                 self.code.clear()            # evicted whole: compiled again where run again
+                self._cyc_of.clear()         # (no run is pending: folded above)
             self.code[pc] = entry
+        self._cyc_of[pc] = cycles
         return entry
 
 

@@ -170,15 +170,17 @@ def block_end(next_known: bool = False, back: bool = False, also: str = "",
 
 
 @_piece
-def fire_due() -> str:
+def fire_due(runs: bool = False) -> str:
     """The loop's limit was an event's cycle (not the run's end, not a call for attention): fire
     what is due as run() would (CPU._fire_due, the CPU's state left as the loop's end leaves it)
-    and go on when run() would start the loop again at once (CPU._resume), else end."""
+    and go on when run() would start the loop again at once (CPU._resume), else end.  `runs`:
+    with the profile by runs the run so far is counted here (and taken off n, which gets it
+    again where the run ends)."""
     return _fill("""
         self.pc = pc
         self.cycles = cyc
-        self.instructions += n
-        n = 0
+        self.instructions += {so_far}
+        n = {left}
         self.pc_of_current_instruction = pc
         sched.run_due(cyc)
         sched.now = cyc
@@ -186,7 +188,7 @@ def fire_due() -> str:
         if not limit:
             break
         re_, re1 = self._block_end()
-        """)
+        """, so_far="n + pc - bs" if runs else "n", left="bs - pc" if runs else "0")
 
 
 @_piece
@@ -203,6 +205,40 @@ def leave(count: str) -> str:
 # ----------------------------------------------------------------------------------------------
 # pieces of _fast
 # ----------------------------------------------------------------------------------------------
+@_piece
+def run_count(last: str, first: str) -> str:
+    """The profile by runs (RUN_PROFILE): the straight-line run from bs to `last` is counted
+    once more (CPU._runs: first address -> {last address: count}) and its instructions added to
+    n, the next one starts at `first`."""
+    return _fill("""
+        e_ = runs.get(bs)
+        if e_ is None:
+            e_ = runs[bs] = {}
+        e_[{last}] = e_.get({last}, 0) + 1
+        n += {last} - bs + 1
+        bs = {first}
+        """, last=last, first=first)
+
+
+@_piece
+def step_runs() -> str:
+    """step_u with the profile by runs: nothing per instruction, not even the count (n gets a
+    run's instructions where it ends); the run so far is counted before anything is compiled
+    (CPU._compile folds the counted runs into the profile with the cycles of the code they
+    ran)."""
+    return _fill("""
+        try:
+            h, c = hc[pc]
+        except KeyError:
+            if pc != bs:
+                @run_count(last="pc - 1", first="pc")
+            h, c = compile_(pc)
+        sched.now = cyc
+        npc = h()
+        cyc += c
+        """)
+
+
 @_piece
 def step_u() -> str:
     """One instruction without a timing model: its handler, its base cycles, the profile."""
@@ -479,7 +515,7 @@ def _fast(self, limit: int) -> None:
     """The hot loop: straight-line code, standard branches and RPTB ends; superblocks (see
     SUPERBLOCKS and _block) where they may run whole before the limit."""
     @enter()
-    prof = self.profile
+    prof = self._profile          # (the runs the untimed loop counts are folded in when read)
     pc = self.pc
     cyc = self.cycles
     n = 0
@@ -489,6 +525,8 @@ def _fast(self, limit: int) -> None:
         else None
     end = self._run_end
     events_here = self.events_in_loop
+    runs = self._runs if prof is not None and blocks is None and self.run_profile else None
+    bs = pc                     # (the profile by runs: where the run being counted started)
     @tables(owner="_trace_prof_u")
     try:
         while tracing and cyc < lim[0]:
@@ -519,7 +557,7 @@ def _fast(self, limit: int) -> None:
                         break       # (the block went back: a trace may start there)
                     continue
                 pc = npc
-        while blocks is None:
+        while blocks is None and runs is None:
             while cyc < lim[0]:
                 # without superblocks: the loop below without their tests
                 @step_u()
@@ -528,6 +566,18 @@ def _fast(self, limit: int) -> None:
             if not lim[0] or cyc >= end or not events_here:
                 break
             @fire_due()
+        while blocks is None and runs is not None:
+            # the same with the profile by runs (RUN_PROFILE)
+            while cyc < lim[0]:
+                @step_runs()
+                @block_end(slots=True)
+                if npc - pc != 1:
+                    # (a difference: a small int, pc + 1 would be a new one each time)
+                    @run_count(last="pc", first="npc")
+                pc = npc
+            if not lim[0] or cyc >= end or not events_here:
+                break
+            @fire_due(runs=True)
         while not tracing and cyc < lim[0]:
             res = None
             if blocks is not None:
@@ -541,6 +591,8 @@ def _fast(self, limit: int) -> None:
             @block_end()
             pc = npc
     finally:
+        if runs is not None and pc != bs:
+            @run_count(last="pc - 1", first="pc")
         @leave(count="n")
 '''
 
@@ -585,7 +637,7 @@ def _timed(self, limit: int) -> None:
     untaken_flushes = model.settings.untaken_branch_flushes
     acc = self._acc
     acc.clear()
-    prof = self.profile
+    prof = self._profile          # (the runs the untimed loop counts are folded in when read)
     pc = self.pc
     cyc = self.cycles
     n_fast = 0                  # instructions charged here at their base cycles

@@ -17,6 +17,8 @@ What is not recorded (our choices):
   (a debugger's breakpoints and observers) or caches the class rebuilds itself;
 - numpy arrays: a run makes new ones (a feed's ticks, a block of converter codes) and never
   changes one in place; the large ones are its inputs (trace columns).  Kept by reference.
+Before an object of a class with `_snapshot_taking()` is recorded, that is called (to settle what
+it keeps pending against an attribute it skips: the Python core's counted runs).
 After a restore each recorded object whose class has `_snapshot_restored(changed)` is told which
 containers' contents changed (their ids), to drop what it cached about them (the Python core's
 compiled instructions of a page whose words changed).
@@ -134,6 +136,8 @@ def take(*roots, meta=None) -> Snapshot:
         elif _ours(x):
             if getattr(t, "_SNAPSHOT_SHARED", False):
                 continue
+            if hasattr(t, "_snapshot_taking"):
+                x._snapshot_taking()
             params = getattr(t, "__dataclass_params__", None)
             if params is not None and params.frozen:
                 continue                     # a value

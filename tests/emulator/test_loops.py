@@ -62,7 +62,7 @@ def _machine(timing: bool, superblocks: bool, traces: bool, lazy: bool, observed
 
 def _end(cpu):
     t = cpu.timing
-    return (list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions, list(cpu.profile.items()),
+    return (list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions, sorted(cpu.profile.items()),
             dict(t.totals) if t is not None else None)
 
 

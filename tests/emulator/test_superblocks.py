@@ -31,7 +31,7 @@ def _state(cpu):
 
 
 def _profile_items(cpu):
-    return list(cpu.profile.items()) if cpu.profile is not None else None
+    return sorted(cpu.profile.items()) if cpu.profile is not None else None
 
 
 def _board(on: bool, seconds: float, timing: bool):

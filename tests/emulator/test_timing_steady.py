@@ -53,6 +53,7 @@ def _shortcuts(cpu, on: bool) -> None:
     cpu.resume_after_attention = on
     cpu.events_in_loop = on
     cpu.slots_in_loop = on
+    cpu.run_profile = on
 
 
 def _board(steady: bool, seconds: float, timing: bool = True):
@@ -210,6 +211,7 @@ def test_delay_slots_and_events_in_the_loop_same_as_run(timing, chunk):
         _shortcuts(cpu, on)
         cpu.events_in_loop = events
         cpu.set_reg("ar2", RAM1_START)
+        cpu.enable_budget_log()                             # (the profile kept)
         cpu.bus.poke(9, isr)                                # TINT0's vector
         cpu.set_reg("ie", 0x100)                            # ETINT0
         cpu.set_reg("st", cpu.reg("st") | 0x2000)           # GIE
@@ -238,10 +240,11 @@ def test_delay_slots_and_events_in_the_loop_same_as_run(timing, chunk):
                 reason = cpu.run(chunk)
                 if reason is not None:
                     break
+        runs = len(cpu._runs)
         out.append((reason, list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions,
                     cpu.take_profile(), log, cpu.timing.totals if timing else None,
                     cpu.bus.peek(RAM1_START)))
-        steps.append((n_steps[0], fired[0]))
+        steps.append((n_steps[0], fired[0], runs))
     assert out[0] == out[1] == out[2]
     reason, r = out[0][:2]
     assert reason == "idle"
@@ -252,3 +255,44 @@ def test_delay_slots_and_events_in_the_loop_same_as_run(timing, chunk):
     if not timing:
         assert steps[0][0] < steps[1][0] / 2        # the slots ran in the loop
         assert steps[0][1] < steps[2][1]            # and events fired there (run() fired fewer)
+        assert steps[0][2] and not steps[1][2]      # the profile was kept by runs
+    assert out[0][5]                                # (a profile kept, the same on every path)
+
+
+SELF_PATCH = """
+        .text
+        .space 64
+start:  ldi 3, r1
+        ldi 0, r0
+loop:   nop
+        addi 1, r0
+        sti r2, *ar0
+        subi 1, r1
+        bnz loop
+        idle
+patch:  br loop + 1
+"""
+
+
+@pytest.mark.parametrize("runs", [True, False])
+def test_profile_by_runs_when_the_code_changes_under_it(runs):
+    """A straight-line run that overwrites its own first instruction: NOP (1 cycle) becomes
+    BR to the next address (4 cycles, SPRU031 13 BR), so the same run, counted by runs
+    (RUN_PROFILE), costs more after the first pass: its cycles are the code's as compiled when
+    it ran.  Hand count over 3 passes: 1 + 4 + 4 at `loop`, 3 at each other instruction of
+    the loop (BNZ: 4 each, taken twice and not once: 12)."""
+    from emulator.asm import assemble
+    sym = assemble(SELF_PATCH, "<t>").image.symbols
+    cpu = bench._machine(SELF_PATCH, False, 0, "python")
+    cpu.run_profile = runs
+    cpu.enable_budget_log()
+    cpu.set_reg("ar0", sym["loop"].value)                 # where the STI writes
+    cpu.set_reg("r2", cpu.bus.peek(sym["patch"].value))   # what: the BR word
+    assert cpu.run(10_000) == "idle"
+    prof = cpu.take_profile()
+    loop = sym["loop"].value
+    assert cpu.reg("r0") & 0xFFFFFFFF == 3
+    assert prof[loop] == 1 + 4 + 4
+    assert [prof[loop + k] for k in (1, 2, 3)] == [3, 3, 3]
+    assert prof[loop + 4] == 12
+    assert sum(prof.values()) == cpu.cycles

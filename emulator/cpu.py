@@ -165,6 +165,11 @@ LAZY_STEADY = True
 #: RE (IOF writes always call).  Not a hardware fact: the same run with fewer ways out of the loop
 #: (the instance's quiet_wreg; off: every such write calls; tests/emulator/test_superblocks.py)
 QUIET_REGISTER_WRITES = True
+#: an INTn pin change, an internal interrupt request or RETI calls for attention (see
+#: CPU._interrupt_lines_changed) only when an interrupt may be taken now (or the INTn latch would
+#: set an IF bit).  Not a hardware fact: the same run with fewer ways out of the loop (the
+#: instance's quiet_lines; off: every one calls; tests/emulator/test_timing_steady.py)
+QUIET_INTERRUPT_LINES = True
 #: the timed loop gives an instruction whose only access is its external fetch, outside the
 #: steady shape, to TimingModel.place_fetch (the model's _place for that case, without its access
 #: loop).  Not a hardware fact: the same placement with less work (the instance's
@@ -382,6 +387,7 @@ class CPU:
         self.rpts_nop_batch = RPTS_NOP_BATCH
         self.lazy_steady = LAZY_STEADY
         self.quiet_wreg = QUIET_REGISTER_WRITES
+        self.quiet_lines = QUIET_INTERRUPT_LINES
         self.place_fetch_only = PLACE_FETCH_ONLY
         self._inline_ram = INLINE_TIMED_RAM
         self.resume_after_attention = RESUME_AFTER_ATTENTION
@@ -562,14 +568,14 @@ class CPU:
             elif INT_PIN_MODE == "level" and now <= ack + INT_ACK_DELAY_CYCLES:
                 self.r[REG_IF] &= ~bit             # gone before the acknowledge resampled it
             self._ack_at[n] = None
-        self._attention()
+        self._interrupt_lines_changed()
 
     def request_interrupt(self, bit: int) -> None:
         """An internal source (timer, DMA, serial port) sets its IF bit (unless the DMA takes it
         as its synchronisation event, emulator.onchip.Dma.interrupt_seen)."""
         if not (self.periph is not None and self.periph.dma.interrupt_seen(bit)):
             self.r[REG_IF] |= 1 << bit
-        self._attention()
+        self._interrupt_lines_changed()
 
     def set_xf_input(self, n: int, level: int) -> None:
         self.xf_in[n] = 1 if level else 0
@@ -1159,13 +1165,27 @@ class CPU:
             # let an interrupt be taken (or the INTn latch of _check_interrupts would set an IF
             # bit) or moves the block-repeat end they compare with (ST.RM, RE); RS and RC they
             # read live
-            iff = r[REG_IF]
-            if not (~self.pins & 0xF & ~iff if INT_PIN_MODE == "level" else 0) and \
-                    not (iff & r[REG_IE] & CPU_INT_MASK and r[REG_ST] & ST_GIE) and \
+            if not self._interrupt_may_be_taken() and \
                     (n != REG_ST or not (old ^ r[REG_ST]) & ST_RM) and \
                     (n != REG_RE or old == r[REG_RE]):
                 return
         self._attention()
+
+    def _interrupt_may_be_taken(self) -> bool:
+        """Whether run() would do anything about interrupts now: the INTn latch of
+        _check_interrupts would set an IF bit, or an enabled one is pending with GIE set (the
+        hot loops need a call for attention only then, or for other reasons)."""
+        r = self.r
+        iff = r[REG_IF]
+        return bool(INT_PIN_MODE == "level" and ~self.pins & 0xF & ~iff or
+                    iff & r[REG_IE] & CPU_INT_MASK and r[REG_ST] & ST_GIE)
+
+    def _interrupt_lines_changed(self) -> None:
+        """An INTn pin, an internal interrupt request or RETI's GIE changed what interrupts may
+        do: a call for attention when the hot loops must look (QUIET_INTERRUPT_LINES: only when
+        an interrupt may be taken now; the rest of what they look at does not change)."""
+        if not self.quiet_lines or self._interrupt_may_be_taken():
+            self._attention()
 
     def _refresh_iof(self):
         r = self.r
@@ -1243,7 +1263,7 @@ class CPU:
 
     def _reti(self, pc):
         self.r[REG_ST] |= ST_GIE
-        self._attention()
+        self._interrupt_lines_changed()
         return pc & ADDRESS_MASK
 
     def _trap(self, n, nxt):

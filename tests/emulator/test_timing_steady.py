@@ -54,6 +54,7 @@ def _shortcuts(cpu, on: bool) -> None:
     cpu.events_in_loop = on
     cpu.slots_in_loop = on
     cpu.run_profile = on
+    cpu.quiet_lines = on
 
 
 def _board(steady: bool, seconds: float, timing: bool = True):

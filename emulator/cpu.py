@@ -160,10 +160,11 @@ RPTS_NOP_BATCH = True
 #: (the instance's lazy_steady; off: stored per instruction; tests/emulator/test_superblocks.py
 #: runs programs both ways)
 LAZY_STEADY = True
-#: a write to ST/IE/IF/RS/RE/RC calls for attention (CPU._wreg) only when the hot loops would not
-#: go on at once after it (CPU._resume): when it may let an interrupt be taken, or changes ST.RM or
-#: RE (IOF writes always call).  Not a hardware fact: the same run with fewer ways out of the loop
-#: (the instance's quiet_wreg; off: every such write calls; tests/emulator/test_superblocks.py)
+#: a write to ST/IE/IF/RE calls for attention (CPU._wreg; the handlers store RS and RC without
+#: it: the loops read them live) only when the hot loops would not go on at once after it
+#: (CPU._resume): when it may let an interrupt be taken, or changes ST.RM or RE (IOF writes always
+#: call).  Not a hardware fact: the same run with fewer ways out of the loop (the instance's
+#: quiet_wreg; off: every such write calls; tests/emulator/test_superblocks.py)
 QUIET_REGISTER_WRITES = True
 #: an INTn pin change, an internal interrupt request or RETI calls for attention (see
 #: CPU._interrupt_lines_changed) only when an interrupt may be taken now (or the INTn latch would
@@ -2139,12 +2140,7 @@ class _Gen:
         return f
 
     def int_dst(self, n: int, expr: str) -> None:
-        if n < 8:
-            self.emit(f"r[{n}] = r[{n}] & 0xFF00000000 | {expr}")
-        elif n in SPECIAL_REGS:
-            self.emit(f"wreg({n}, {expr})")
-        else:
-            self.emit(f"r[{n}] = {expr}")
+        self.emit(_int_dst_line(n, expr))
 
     def set_flags(self, mask: int, nf: str) -> None:
         """ST's bits `mask` from the flag word nf, V and UF also latched into LV and LUF; bits
@@ -2602,8 +2598,13 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
 
 
 def _int_dst_line(n: int, expr: str) -> str:
+    """The store of an integer result into register n: R0-R7 keep their bits 39-32; RS and RC
+    are stored as they are (CPU._wreg would only store them: no side effect, and the hot loops
+    read them live), the other special registers go through _wreg."""
     if n < 8:
         return f"r[{n}] = r[{n}] & 0xFF00000000 | {expr}"
+    if n in (REG_RS, REG_RC):
+        return f"r[{n}] = ({expr}) & 0xFFFFFFFF"
     if n in SPECIAL_REGS:
         return f"wreg({n}, {expr})"
     return f"r[{n}] = {expr}"

@@ -91,7 +91,7 @@ def single_to_ext(u32: int) -> int:
     5-12); a zero (e = -128) becomes the canonical zero (5.3.6: a 0 is converted to a valid 0)."""
     if (u32 >> 24) & 0xFF == 0x80:
         return ZERO40
-    return ((u32 & 0xFF000000) << 8) | ((u32 & 0xFFFFFF) << 8)
+    return (u32 & 0xFFFFFFFF) << 8           # exponent to bits 39-32, mantissa to 31-8
 
 
 def ext_to_single(x40: int) -> int:

@@ -362,8 +362,9 @@ class Board:
                 f = self._samplers[sensor] = self.trace.sampler(sensor)
             except Exception as e:           # TraceError: no such column
                 raise BoardError(str(e)) from None
+            self._trace_span = float(self.trace.t[0]), float(self.trace.t[-1])
         t = self.sched.now / self.sched.clock_hz
-        t0, t1 = float(self.trace.t[0]), float(self.trace.t[-1])
+        t0, t1 = self._trace_span           # (a trace's times never change)
         if TRACE_TIME_ORIGIN == "first-sample":
             t += t0
         # run() refuses runs longer than the trace; the end cycle is rounded up, so the last

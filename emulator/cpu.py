@@ -889,12 +889,7 @@ class CPU:
             if self.halt_pending or self.idle or self._rpts or self._observers or \
                     self.lowpower or self.breakpoints or r[REG_ST] & ST_RM or cycle >= limit:
                 break
-            word = self.bus.peek(pc)
-            d = _SLOT_DECODED.get(word)
-            if d is None:
-                d = decode(word, pc)
-                if len(_SLOT_DECODED) < CODE_CACHE_ENTRIES:
-                    _SLOT_DECODED[word] = d
+            d = self._slot_decoded(pc)
             if d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
                 break
             if INT_PIN_MODE == "level":
@@ -1000,13 +995,7 @@ class CPU:
         elif self._observers:
             d = decode(self.bus.peek(pc), pc)
         elif slot:
-            # only its form and mnemonic are used: decoded once per instruction word
-            word = self.bus.peek(pc)
-            d = _SLOT_DECODED.get(word)
-            if d is None:
-                d = decode(word, pc)
-                if len(_SLOT_DECODED) < CODE_CACHE_ENTRIES:
-                    _SLOT_DECODED[word] = d
+            d = self._slot_decoded(pc)
         if slot and d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
             self.violation(f"{d.mnemonic} in a delay slot (not allowed, SPRU031 13)")
         was_low = self.lowpower
@@ -1046,6 +1035,17 @@ class CPU:
     # ------------------------------------------------------------------------------------------
     # helpers called from generated handlers (not on the hot path of ordinary instructions)
     # ------------------------------------------------------------------------------------------
+    def _slot_decoded(self, pc: int) -> Decoded:
+        """The decoding of the word at pc for the delay-slot check (only its form and mnemonic
+        are used: decoded once per instruction word)."""
+        word = self.bus.peek(pc)
+        d = _SLOT_DECODED.get(word)
+        if d is None:
+            d = decode(word, pc)
+            if len(_SLOT_DECODED) < CODE_CACHE_ENTRIES:
+                _SLOT_DECODED[word] = d
+        return d
+
     def _bus_event(self, kind, a, v, region):
         ev = "read" if kind == "r" else "write"
         for cb in self._observers:

@@ -87,6 +87,30 @@ def test_firmware_on_the_board_same_cycles_with_and_without_the_shortcuts(timing
     assert_same_end(on, off, seconds)
 
 
+def _count_calls(cpu, name):
+    """Count the calls of cpu.<name> (a method run() calls through the instance) in a list of
+    one."""
+    calls = [0]
+    method = getattr(cpu, name)
+
+    def counted():
+        calls[0] += 1
+        return method()
+    setattr(cpu, name, counted)
+    return calls
+
+
+def _run_all(cpu, chunk):
+    """cpu.run to its halt, whole (chunk None) or `chunk` cycles at a time."""
+    if chunk is None:
+        return cpu.run(100_000)
+    for _ in range(100_000):
+        reason = cpu.run(chunk)
+        if reason is not None:
+            return reason
+    return None
+
+
 def _kernel(kind, waits, steady, n=300):
     cpu = bench.kernel(kind, n, True, waits, "python")
     _shortcuts(cpu, steady)
@@ -147,13 +171,7 @@ def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
         cpu.enable_budget_log()
         log = []
         _record_starts(cpu, log)
-        if chunk is None:
-            reason = cpu.run(100_000)
-        else:
-            for _ in range(100_000):
-                reason = cpu.run(chunk)
-                if reason is not None:
-                    break
+        reason = _run_all(cpu, chunk)
         out.append((reason, list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions,
                     cpu.take_profile(), _not_nop_repeats(cpu, log),
                     cpu.timing.totals if timing else None, cpu.bus.peek(RAM1_START)))
@@ -218,29 +236,11 @@ def test_delay_slots_and_events_in_the_loop_same_as_run(timing, chunk):
         cpu.set_reg("st", cpu.reg("st") | 0x2000)           # GIE
         cpu.bus.write(TIMER_BASES[0] + 8, 23)
         cpu.bus.write(TIMER_BASES[0], T_GO | T_HLD | T_CLKSRC)
-        n_steps = [0]
-        step = cpu._step
-
-        def counted():
-            n_steps[0] += 1
-            return step()
-        cpu._step = counted
-        fired = [0]
-        fire_due = cpu._fire_due
-
-        def fire_counted():
-            fired[0] += 1
-            return fire_due()
-        cpu._fire_due = fire_counted
+        n_steps = _count_calls(cpu, "_step")
+        fired = _count_calls(cpu, "_fire_due")
         log = []
         _record_starts(cpu, log)
-        if chunk is None:
-            reason = cpu.run(100_000)
-        else:
-            for _ in range(100_000):
-                reason = cpu.run(chunk)
-                if reason is not None:
-                    break
+        reason = _run_all(cpu, chunk)
         runs = len(cpu._runs)
         out.append((reason, list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions,
                     cpu.take_profile(), log, cpu.timing.totals if timing else None,

@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 PGO     := $(VENV)/.pgo
 # make bench: emulated seconds of the default trace per real-time-factor run (empty: the whole
 # trace, the default run's length), and the run count; the Python core, the slow reference, runs
-# the whole trace once (about 50 s with and without the timing model: its first seconds are
+# the whole trace once (about 45 s with and without the timing model: its first seconds are
 # quieter than the rest, so a shorter run would flatter it); the long trace's folder
 BENCH_SECONDS ?=
 BENCH_RUNS    ?= 3

@@ -207,6 +207,9 @@ TIDY_HANDLERS = True
 #: read, instead of a dict update per instruction (the instance's run_profile).  Not a hardware
 #: fact: the same profile with less work (off: per instruction; tests/emulator/test_timing_steady.py)
 RUN_PROFILE = True
+#: the counted runs are folded into the profile when more first addresses than this wait (our
+#: choice: a bound on their memory; a firmware has a few hundred)
+RUNS_PENDING = 4096
 #: superblocks (CPU._block): a straight-line run of instructions compiled into one function from
 #: the handlers' source, its bookkeeping (cycles, instruction count, the timed loop's steady-path
 #: placement, profile) summed.  Not a hardware fact: the same run with less work (the instance's
@@ -738,6 +741,8 @@ class CPU:
                 continue
             limit = min(nxt, end)
             self._run_end = end
+            if len(self._runs) > RUNS_PENDING:
+                self._fold_runs()           # (any time will do: a bound on what waits)
             try:
                 if self._rpts and self._rpts_nops(limit):
                     pass
@@ -1826,10 +1831,12 @@ class CPU:
             entry = (h, cycles, it.uses, MASKS_WITH[it.writes], fetch is not None or dynamic,
                      (d, fetch, it.base, it.flush, srdy, it.writes,
                       base_split(it.base, True)[1] if it.flush else 0), srdy, it.base, it.flush)
+        if len(self._cyc_of) >= CODE_CACHE_ENTRIES:
+            # evicted whole: compiled again where run again (_cyc_of holds every cached address,
+            # and those run from devices, so it counts both; no run is pending: folded above)
+            self.code.clear()
+            self._cyc_of.clear()
         if region is not None and region.device is None:
-            if len(self.code) >= CODE_CACHE_ENTRIES:
-                self.code.clear()            # evicted whole: compiled again where run again
-                self._cyc_of.clear()         # (no run is pending: folded above)
             self.code[pc] = entry
         self._cyc_of[pc] = cycles
         return entry

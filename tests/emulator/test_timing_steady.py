@@ -297,3 +297,55 @@ def test_profile_by_runs_when_the_code_changes_under_it(runs):
     assert [prof[loop + k] for k in (1, 2, 3)] == [3, 3, 3]
     assert prof[loop + 4] == 12
     assert sum(prof.values()) == cpu.cycles
+
+
+def _delay_machine(runs: bool):
+    """DELAY_PROGRAM untimed, its profile kept by runs or per instruction, no timer."""
+    cpu = bench._machine(DELAY_PROGRAM, False, 0, "python")
+    cpu.run_profile = runs
+    cpu.set_reg("ar2", RAM1_START)
+    cpu.enable_budget_log()
+    return cpu
+
+
+def test_profile_by_runs_with_a_small_code_cache_and_few_runs_pending(monkeypatch):
+    """The delayed-branch program with the code cache emptied every 6 compiles (CODE_CACHE_ENTRIES)
+    and the counted runs folded whenever more than 2 wait (RUNS_PENDING): the same profile and
+    end as one dict update per instruction."""
+    from emulator import cpu as cpu_mod
+    monkeypatch.setattr(cpu_mod, "CODE_CACHE_ENTRIES", 6)
+    monkeypatch.setattr(cpu_mod, "RUNS_PENDING", 2)
+    ends = []
+    for runs in (True, False):
+        cpu = _delay_machine(runs)
+        folds = _count_calls(cpu, "_fold_runs") if runs else [0]
+        reason = _run_all(cpu, 5)
+        assert len(cpu.code) <= 6
+        ends.append((reason, list(cpu.r), cpu.cycles, cpu.instructions, cpu.take_profile()))
+        if runs:
+            assert folds[0] > 10                        # folded often
+    assert ends[0] == ends[1]
+    assert ends[0][0] == "idle" and sum(ends[0][4].values()) == ends[0][2]
+
+
+def test_counted_runs_are_folded_when_many_wait(monkeypatch):
+    """RUNS_PENDING bounds what waits: with 0, run() folds the runs between its loops, beyond
+    the folds before each compile, and the profile is the per-instruction one."""
+    from emulator import cpu as cpu_mod
+    monkeypatch.setattr(cpu_mod, "RUNS_PENDING", 0)
+    ends = []
+    for runs in (True, False):
+        cpu = _delay_machine(runs)
+        folds = _count_calls(cpu, "_fold_runs")
+        compiles = [0]
+        compile_ = cpu._compile
+
+        def counted(pc):
+            compiles[0] += 1
+            return compile_(pc)
+        cpu._compile = counted
+        reason = _run_all(cpu, 5)
+        ends.append((reason, list(cpu.r), cpu.cycles, cpu.instructions, cpu.take_profile()))
+        if runs:
+            assert folds[0] > compiles[0] + 10
+    assert ends[0] == ends[1]

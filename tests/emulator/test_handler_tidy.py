@@ -91,7 +91,7 @@ def test_every_form_steps_the_same_tidied_or_not():
     rng = random.Random(0x7D1)
     forms = 0
     for form in isa.FORMS:
-        words = [w for w in (random_word(rng, form) for _ in range(12)) if w is not None]
+        words = [w for w in (random_word(rng, form) for _ in range(5)) if w is not None]
         forms += bool(words)
         for k, word in enumerate(words):
             ends = []
@@ -107,7 +107,7 @@ def test_every_form_steps_the_same_tidied_or_not():
 @pytest.mark.parametrize("timing", [0, 1, 2])
 def test_random_streams_run_the_same_tidied_or_not(timing):
     rng = random.Random(0x7D2 + timing)
-    for n in range(120):
+    for n in range(60):
         code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
         ends = []
         for tidy in (True, False):

@@ -295,10 +295,12 @@ def mpyf(a40: int, b40: int) -> tuple[int, int]:
     eb = ((b40 >> 32) & 0xFF) ^ 0x80
     if ea == 0 or eb == 0:
         return ZERO40, FLAG_Z
-    m = a40 & 0xFFFFFFFF
-    Ma = ((m ^ 0x80000000) - ((m & 0x80000000) << 1)) >> 8
-    m = b40 & 0xFFFFFFFF
-    Mb = ((m ^ 0x80000000) - ((m & 0x80000000) << 1)) >> 8
+    # the signed 24-bit mantissas (implied bit included) from the 24 MSBs of the fields: the
+    # same as the 32-bit signed mantissa shifted right by 8 (floor), in one-digit ints
+    m = a40 >> 8 & 0xFFFFFF
+    Ma = (m ^ 0x800000) - ((m & 0x800000) << 1)
+    m = b40 >> 8 & 0xFFFFFF
+    Mb = (m ^ 0x800000) - ((m & 0x800000) << 1)
     # Ma * 2^(ea-23) * Mb * 2^(eb-23) = (Ma*Mb >> 15) * 2^(ea+eb-31); the floors compose
     return _pack((Ma * Mb) >> 15, ea + eb - 256)
 

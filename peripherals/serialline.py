@@ -282,10 +282,15 @@ class SerialLine:
         waveform recorder takes the history itself (take)."""
         if self.probing:
             return
-        for ts, vs in ((self._t, self._v), (self._bt, self._bv)):
-            i = bisect_right(ts, t) - 1
+        ts = self._t
+        i = bisect_right(ts, t) - 1
+        if i > 0:
+            del ts[:i], self._v[:i]
+        bt = self._bt
+        if len(bt) > 1:                         # (one step: nothing before it to forget)
+            i = bisect_right(bt, t) - 1
             if i > 0:
-                del ts[:i], vs[:i]
+                del bt[:i], self._bv[:i]
 
     #: a waveform recorder (frontend/vcd.py) takes the history: no pruning meanwhile
     probing = False
@@ -459,7 +464,7 @@ class AsyncReceiver:
         step = f * p
         n = 1 + self._data_bits + (self._parity != "none") + 1
         self._frame = (self._data_bits, self._parity)      # this character's format
-        self._samples = [first + k * step for k in range(n)]
+        self._samples = list(range(first, first + n * step, step))
         if self._validate:
             self._ev = self.queue.at(self._cycle(first), self._check_start)
         else:

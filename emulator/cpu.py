@@ -197,15 +197,16 @@ EVENTS_IN_LOOP = True
 #: the loop ends and `_step` runs each slot; tests/emulator/test_timing_steady.py)
 SLOTS_IN_LOOP = True
 #: each handler's source is made smaller before it is compiled (_tidy: copies and literals
-#: propagated, the flag update of a Z/N-only flag word without its latches; the instance's
-#: tidy_handlers).  Not a hardware fact: the same results in fewer steps (off: the source as
-#: generated; tests/emulator/test_timing_steady.py)
+#: propagated, assignments nobody reads dropped; the instance's tidy_handlers).  Not a hardware
+#: fact: the same results in fewer steps (off: the source as generated;
+#: tests/emulator/test_handler_tidy.py)
 TIDY_HANDLERS = True
 #: the untimed loop keeps the profile (cycles by address, when kept: the budget meter) by
 #: straight-line runs: a run is counted once where it ends (CPU._runs), and the counts are
 #: folded in with each address's cycles before anything is compiled again or the profile is
 #: read, instead of a dict update per instruction (the instance's run_profile).  Not a hardware
-#: fact: the same profile with less work (off: per instruction; tests/emulator/test_timing_steady.py)
+#: fact: the same profile with less work (off: per instruction;
+#: tests/emulator/test_timing_steady.py)
 RUN_PROFILE = True
 #: the counted runs are folded into the profile when more first addresses than this wait (our
 #: choice: a bound on their memory; a firmware has a few hundred)
@@ -334,8 +335,8 @@ class CPU:
     #: run loop built for them, the compiled instructions (the bus drops a changed page's) and
     #: their cycles (_snapshot_taking folds the runs counted with them first)
     _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_cyc_of", "_blocks",
-                      "_blk_seen", "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src", "_trace_prof",
-                      "_trace_prof_u")
+                      "_blk_seen", "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src",
+                      "_trace_prof", "_trace_prof_u")
 
     def __init__(self, bus: Bus, sched, mode: str = "microprocessor", onchip: bool = True):
         if mode not in MODES:
@@ -875,14 +876,14 @@ class CPU:
             return 0
         return limit
 
-    def _slots(self, pc: int, cycle: int, limit: int) -> tuple[int, int, int]:
+    def _slots(self, pc: int, cycle: int, end: int) -> tuple[int, int, int]:
         """The untimed hot loop after a delayed branch (the slots start at pc, at `cycle`): the
         slots run here one after another as run() would give each to `_step` - no interrupt
         between them, the events due before each fired - while each is an ordinary one: no
         halt, IDLE, RPTS, observer, breakpoint or LOPOWER, not a block repeat's end (ST.RM off),
         not an instruction a slot may not hold (that one's violation is `_step`'s).  The slots
         left, if any, go to `_step` as before (self._delay says how many).  Returns (the PC to go
-        on at, the cycle, the instructions run); `limit` is the run's end."""
+        on at, the cycle, the instructions run); `end` is the run's end (run()'s)."""
         if not self.slots_in_loop:
             return pc, cycle, 0
         r = self.r
@@ -892,7 +893,7 @@ class CPU:
         k = 0
         while self._delay:
             if self.halt_pending or self.idle or self._rpts or self._observers or \
-                    self.lowpower or self.breakpoints or r[REG_ST] & ST_RM or cycle >= limit:
+                    self.lowpower or self.breakpoints or r[REG_ST] & ST_RM or cycle >= end:
                 break
             d = self._slot_decoded(pc)
             if d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
@@ -1948,8 +1949,8 @@ def _inline_timed(src: str) -> str:
     return _WR_SITE.sub(wr, src)
 
 
-_TEMP = re.compile(r"[a-z]+[0-9]+")
 _SIMPLE_ASSIGN = re.compile(r"^([a-z]+[0-9]+) = ([a-z]+[0-9]+|0x[0-9a-fA-F]+|[0-9]+)$")
+#: a generated temporary's name (a word of letters then digits)
 _TEMP_WORD = re.compile(r"\b[a-z]+[0-9]+\b")
 #: the temporaries a line assigns (`t = ...`, `t1, t2 = ...`)
 _ASSIGNED = re.compile(r"(?:^|, |\b)([a-z]+[0-9]+)(?=(?:, [a-z]+[0-9]+)* = )")
@@ -1973,7 +1974,7 @@ def _simplify(body: list) -> list:
         m = _SIMPLE_ASSIGN.match(ln)
         if m is not None and assigned.get(m.group(1)) == 1:
             val = m.group(2)
-            if not _TEMP.fullmatch(val) or assigned.get(val) == 1:
+            if not _TEMP_WORD.fullmatch(val) or assigned.get(val) == 1:
                 subs[m.group(1)] = val
                 continue
         out.append(ln)

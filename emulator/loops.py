@@ -240,6 +240,67 @@ def step_runs() -> str:
 
 
 @_piece
+def straight(runs: bool, repeat: bool) -> str:
+    """Instructions one after another until the loop's limit or a call for attention (both make
+    lim[0] <= cyc: a call sets it to 0), the instruction that stopped it at pc, its next PC in
+    npc; what a call for attention asks is done after it (`attention`).  `runs`: the profile by
+    runs (a difference: a small int, pc + 1 would be a new one each time); `repeat`: a block
+    repeat is on, its end is looked for (RE and RM as at the loop's start: an instruction that
+    changes them calls for attention, and then the live registers decide, in `attention`; a
+    block end is never a control transfer: it goes on at pc + 1 first).  Without one the loop
+    has no block-end test at all.  (Straight-line code costs the handler call and three tests,
+    the limit's last.)"""
+    if runs:
+        count = run_count(last="pc", first="npc")
+        tests = _fill("""
+            if npc - pc != 1:
+                {count}
+            """, count=count)
+        if repeat:
+            tests += "\n" + _fill("""
+                elif pc == re_ and lim[0]:
+                    {rptb}
+                    if npc - pc != 1:
+                        {count}
+                """, rptb=rptb_count(), count=count)
+    else:
+        tests = _fill("""
+            if npc == re1 and pc == re_ and lim[0]:
+                {rptb}
+            """, rptb=rptb_count()) if repeat else ""
+    return _fill("""
+        while True:
+            {step}
+            {tests}
+            if cyc >= lim[0]:
+                break
+            pc = npc
+        """, step=step_runs() if runs else step_u(), tests=tests)
+
+
+@_piece
+def attention(runs: bool) -> str:
+    """After `straight` stopped at a call for attention: the block end with the live registers
+    (the instruction may have written ST/RS/RE/RC), a delayed branch's slots (CPU._slots), then
+    on when run() would come straight back (`resume`); `runs`: a next PC these changed ends the
+    run being counted (one the instruction went to itself was counted in `straight`)."""
+    return _fill("""
+        npc0 = npc
+        if {live}:
+            {rptb}
+        if self._delay:
+            npc, cyc, k = self._slots(npc, cyc, end)
+            n += k
+        {resume}
+        {count}
+        """, live=LIVE_END, rptb=rptb_count(), resume=resume(),
+                 count=_fill("""
+                     if npc != npc0 and npc - pc != 1:
+                         {count}
+                     """, count=run_count(last="pc", first="npc")) if runs else "")
+
+
+@_piece
 def step_u() -> str:
     """One instruction without a timing model: its handler, its base cycles, the profile."""
     return _fill("""
@@ -558,10 +619,14 @@ def _fast(self, limit: int) -> None:
                     continue
                 pc = npc
         while blocks is None and runs is None:
+            # without superblocks: the loop at the end without their tests
             while cyc < lim[0]:
-                # without superblocks: the loop below without their tests
-                @step_u()
-                @block_end(slots=True)
+                if re_ < 0:
+                    @straight(runs=False, repeat=False)
+                else:
+                    @straight(runs=False, repeat=True)
+                if not lim[0]:
+                    @attention(runs=False)
                 pc = npc
             if not lim[0] or cyc >= end or not events_here:
                 break
@@ -569,11 +634,12 @@ def _fast(self, limit: int) -> None:
         while blocks is None and runs is not None:
             # the same with the profile by runs (RUN_PROFILE)
             while cyc < lim[0]:
-                @step_runs()
-                @block_end(slots=True)
-                if npc - pc != 1:
-                    # (a difference: a small int, pc + 1 would be a new one each time)
-                    @run_count(last="pc", first="npc")
+                if re_ < 0:
+                    @straight(runs=True, repeat=False)
+                else:
+                    @straight(runs=True, repeat=True)
+                if not lim[0]:
+                    @attention(runs=True)
                 pc = npc
             if not lim[0] or cyc >= end or not events_here:
                 break

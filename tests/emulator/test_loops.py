@@ -1,8 +1,10 @@
 """The Python core's hot loops built from emulator/loops.py's templates: every loop variant (no
 timing model: plain, superblocks, traces; with one: the same, with and without LAZY_STEADY)
 against the one-instruction path `_step` (an observer sends every instruction there), on a
-program with an RPTB block, branches inside it, a call for attention in it and a loop after it;
-the registers are checked against the hand count.  And the generated source is readable: `python
+program with an RPTB block, branches inside it, a call for attention in it and a loop after it,
+and on two whose block ends with an instruction that calls for attention (the block ends there,
+or goes back); the untimed loop also without the profile by runs and without a profile; the
+registers are checked against the hand count.  And the generated source is readable: `python
 -m emulator.loops` prints it, a traceback through a loop shows its lines."""
 import linecache
 import os
@@ -44,8 +46,43 @@ loop:   subi 1, r4
 INSTRUCTIONS = 2 + 6 * 6 + 1 + 1 + 3 * 2 + 1 + 1
 
 
-def _machine(timing: bool, superblocks: bool, traces: bool, lazy: bool, observed: bool):
-    res = assemble(textwrap.dedent(PROGRAM), "t.asm", sections=SECTIONS)
+# the block's last instruction calls for attention in its third pass: XOR to ST clears RM (r6 is
+# 0 in the first two passes, ST.RM then); the live registers decide that the block ends there
+# without a jump back, so RC is decremented twice (5 -> 3) and r0 counts 3 passes
+PROGRAM_END_CALLS = """
+start:  ldi 5, rc
+        ldi 0, r6
+        rptb e
+        addi 1, r0
+        cmpi 3, r0
+        ldieq 256, r6
+        addi 2, r1
+e:      xor r6, st
+        addi 1, r5
+        idle
+"""
+# ldi, ldi, rptb; 3 passes of 5 instructions; addi, idle
+INSTRUCTIONS_END_CALLS = 3 + 3 * 5 + 2
+# the block's last instruction calls for attention in every pass (an IOF write always does) and
+# the block goes on: the live registers say it goes back each time (RC = 2: 3 passes)
+PROGRAM_END_IOF = """
+start:  ldi 2, rc
+        rptb e
+        addi 1, r0
+e:      ldi 0, iof
+        addi 1, r5
+        idle
+"""
+# ldi, rptb; 3 passes of 2 instructions; addi, idle
+INSTRUCTIONS_END_IOF = 2 + 3 * 2 + 2
+# program, then (r0, r1, r5, r6), RC and the instruction count by hand
+END_CALLS = {"xor-st": (PROGRAM_END_CALLS, [3, 6, 1, 256], 3, INSTRUCTIONS_END_CALLS),
+             "iof": (PROGRAM_END_IOF, [3, 0, 1, 0], 0xFFFFFFFF, INSTRUCTIONS_END_IOF)}
+
+
+def _machine(timing: bool, superblocks: bool, traces: bool, lazy: bool, observed: bool,
+             program: str = PROGRAM):
+    res = assemble(textwrap.dedent(program), "t.asm", sections=SECTIONS)
     assert not res.errors, res.errors
     bus, sched, cpu = build_bare(timing=timing, external=True, wait_states=1, core="python")
     load_into(bus, res.image)
@@ -85,6 +122,42 @@ def test_each_loop_variant_runs_the_program_as_step_does(timing, superblocks, tr
         assert c.r[cpu_mod.REG_RC] == 0xFFFFFFFF and not c.r[cpu_mod.REG_ST] & cpu_mod.ST_RM
         assert c.instructions == INSTRUCTIONS
     assert _end(cpu) == _end(ref)
+
+
+@pytest.mark.parametrize("program", sorted(END_CALLS))
+@pytest.mark.parametrize("timing,superblocks,traces,lazy", VARIANTS)
+def test_each_loop_variant_ends_a_block_whose_last_instruction_calls_for_attention(
+        timing, superblocks, traces, lazy, program, monkeypatch):
+    monkeypatch.setattr(cpu_mod, "BLOCK_HOT", 1)
+    monkeypatch.setattr(cpu_mod, "TRACE_HOT", 2)
+    source, regs, rc, count = END_CALLS[program]
+    ref = _machine(timing, superblocks, traces, lazy, True, source)
+    cpu = _machine(timing, superblocks, traces, lazy, False, source)
+    for c in (ref, cpu):
+        assert c.run(100_000) == "idle"
+        lo = [c.r[cpu_mod.REG_NUM[n]] & 0xFFFFFFFF for n in ("r0", "r1", "r5", "r6")]
+        assert lo == regs
+        assert c.r[cpu_mod.REG_RC] == rc and not c.r[cpu_mod.REG_ST] & cpu_mod.ST_RM
+        assert c.instructions == count
+    assert _end(cpu) == _end(ref)
+
+
+PROGRAMS = {"rptb": (PROGRAM, INSTRUCTIONS), **{k: (v[0], v[3]) for k, v in END_CALLS.items()}}
+
+
+@pytest.mark.parametrize("profile", ["per-instruction", "none"])
+@pytest.mark.parametrize("program", sorted(PROGRAMS))
+def test_the_untimed_loop_without_the_profile_by_runs_runs_as_step_does(program, profile):
+    source, count = PROGRAMS[program]
+    ref = _machine(False, False, False, True, True, source)
+    cpu = _machine(False, False, False, True, False, source)
+    for c in (ref, cpu):
+        c.run_profile = False
+        if profile == "none":
+            c.profile = None
+        assert c.run(100_000) == "idle"
+        assert c.instructions == count
+    assert (cpu.r, cpu.pc, cpu.cycles, cpu.profile) == (ref.r, ref.pc, ref.cycles, ref.profile)
 
 
 def test_generated_source_is_printed_and_complete():

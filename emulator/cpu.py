@@ -416,6 +416,9 @@ class CPU:
         #: (_cyc_of) before anything is compiled again or the profile is read
         self._runs: dict[int, dict[int, int]] = {}
         self._cyc_of: dict[int, int] = {}
+        #: delay-slot instructions _slots found fit for a slot: address -> the code cache entry
+        #: it checked (a new entry, for a changed word, is checked again)
+        self._slot_ok: dict[int, tuple] = {}
         self._idle_at = None              # an IDLE ran: its start cycle, to log when it ends
         self.violations: list[str] = []
         self.on_violation = None          # callback(message) (the board's violation context)
@@ -890,14 +893,21 @@ class CPU:
         hc = self.code
         sched = self.sched
         prof = self._profile
+        slot_ok = self._slot_ok
         k = 0
         while self._delay:
             if self.halt_pending or self.idle or self._rpts or self._observers or \
                     self.lowpower or self.breakpoints or r[REG_ST] & ST_RM or cycle >= end:
                 break
-            d = self._slot_decoded(pc)
-            if d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
-                break
+            entry = hc.get(pc)
+            if entry is None or slot_ok.get(pc) is not entry:
+                # (an instruction found fit for a slot is remembered with its cache entry: the
+                # entry is made again when the word changes)
+                d = self._slot_decoded(pc)
+                if d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
+                    break
+                if entry is not None:
+                    slot_ok[pc] = entry
             if INT_PIN_MODE == "level":
                 r[REG_IF] |= ~self.pins & 0xF       # as run()'s _check_interrupts before each
             if sched.next_cycle() <= cycle:
@@ -906,7 +916,6 @@ class CPU:
                 self.pc_of_current_instruction = pc
                 sched.run_due(cycle)
                 continue                    # (the checks again: an event may have halted)
-            entry = hc.get(pc)
             if entry is None:
                 break                       # (compiled by `_step`: none while a run is counted)
             h, c = entry
@@ -1837,6 +1846,7 @@ class CPU:
             # and those run from devices, so it counts both; no run is pending: folded above)
             self.code.clear()
             self._cyc_of.clear()
+            self._slot_ok.clear()
         if region is not None and region.device is None:
             self.code[pc] = entry
         self._cyc_of[pc] = cycles

@@ -158,6 +158,10 @@ def frame_shape(value: int, data_bits: int, parity: str) -> tuple[int, tuple[tup
     return shape
 
 
+#: a received character's data levels (LSB first) -> its value (at most 2**8 of each length)
+_DATA_VALUES: dict[tuple, int] = {}
+
+
 def _step(ts: list, vs: list, t, level) -> None:
     """Append a step to a step function whose last step is at or before t."""
     if ts and ts[-1] == t:
@@ -483,9 +487,13 @@ class AsyncReceiver:
         samples = self._samples
         levels = self.line.levels_at(samples)
         bits, parity = self._frame
-        value = 0
-        for i in range(bits):
-            value |= levels[1 + i] << i
+        data = tuple(levels[1:1 + bits])
+        value = _DATA_VALUES.get(data)
+        if value is None:
+            value = 0
+            for i, level in enumerate(data):
+                value |= level << i         # (the first data bit is the LSB; MARK is a 1)
+            _DATA_VALUES[data] = value
         pe = False
         if parity != "none":
             pe = levels[1 + bits] != parity_bit(value, bits, parity)

@@ -51,6 +51,10 @@ from . import messages
 from .serialline import timebase_rates as host_timebase_rates
 from .timebase import timebase_of, whole_hz
 
+#: the transmitter's planned events it remembers (to cancel them at a reset) before it forgets
+#: those that fired: a character plans two (our choice: any bound of a few characters will do)
+TX_EVENTS_KEPT = 16
+
 # Status byte (data sheet "Status Read Format")
 ST_TXRDY = 0x01
 ST_RXRDY = 0x02
@@ -313,8 +317,13 @@ class Usart8251:
             stop_length(cell, self._stop_bits))
         ev_transfer = self.sched.at(self._cycle(start), self._on_transfer)
         ev_end = self.sched.at(self._cycle(end), self._on_char_sent, end)
-        self._tx_events = [e for e in self._tx_events if not e.cancelled and e.cycle >= self.sched.now]
-        self._tx_events += [ev_transfer, ev_end]
+        events = self._tx_events
+        if len(events) >= TX_EVENTS_KEPT:
+            # (those that fired or were cancelled go, now and then: a character's are two)
+            now = self.sched.now
+            events = self._tx_events = [e for e in events if not e.cancelled and e.cycle >= now]
+        events.append(ev_transfer)
+        events.append(ev_end)
         self._hold_plan = (start, end, ev_transfer, ev_end)
         self._tx_busy_until = end
         self._check_txc()
@@ -413,6 +422,11 @@ class Usart8251:
         if levels == old:
             return
         self._pins = levels
-        for k, line in enumerate(self.LINES):
-            if old is None or old[k] is not levels[k]:
-                self.ctx.set_line(self._line_names[k], levels[k])
+        set_line = self.ctx.set_line
+        if old is None:
+            for name, level in zip(self._line_names, levels):
+                set_line(name, level)
+            return
+        for name, was, level in zip(self._line_names, old, levels):
+            if was is not level:
+                set_line(name, level)

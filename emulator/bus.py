@@ -34,6 +34,8 @@ PERIPH_START, PERIPH_END = 0x808000, 0x8097FF     # peripheral bus (memory-mappe
 RAM0_START, RAM0_END = 0x809800, 0x809BFF         # internal RAM block 0 (1K words)
 RAM1_START, RAM1_END = 0x809C00, 0x809FFF         # internal RAM block 1 (1K words)
 
+#: device addresses whose region read/write remember (a board has a few dozen; our choice)
+DEVICE_ADDRESSES_KEPT = 4096
 UNMAPPED_POLICIES = ("error", "warn", "ignore")
 #: default policy for accesses that hit no region (named setting)
 DEFAULT_UNMAPPED = "error"
@@ -103,7 +105,7 @@ class Bus:
     #: not machine state (emulator/snapshot.py): the compiled instructions (dropped for a page
     #: whose words a restore changed), the debugger's observer, the fast page tables (made
     #: again from the pages and regions)
-    _SNAPSHOT_SKIP = ("code_cache", "observer", "rpages", "wpages")
+    _SNAPSHOT_SKIP = ("code_cache", "observer", "rpages", "wpages", "_device_at")
 
     def __init__(self, unmapped: str = DEFAULT_UNMAPPED):
         if unmapped not in UNMAPPED_POLICIES:
@@ -111,6 +113,10 @@ class Bus:
         self.unmapped = unmapped
         self.regions: list[Region] = []
         self._starts: list[int] = []
+        #: devices' regions by the addresses read or written there (read/write: a dict lookup
+        #: instead of region_at's search; emptied when a region is mapped or a snapshot is put
+        #: back; at most DEVICE_ADDRESSES_KEPT)
+        self._device_at: dict[int, Region] = {}
         self._pages: dict[int, list[int]] = {}        # page number -> storage (plain memory)
         self.rpages: list = [None] * NUM_PAGES        # hot path: readable whole pages
         self.wpages: list = [None] * NUM_PAGES        # hot path: writable whole pages
@@ -154,6 +160,7 @@ class Bus:
         i = bisect.bisect_left(self._starts, start)
         self._starts.insert(i, start)
         self.regions.insert(i, region)
+        self._device_at.clear()
         if self.backend is not None:
             self.backend.map_region(region)
             if init:
@@ -173,6 +180,7 @@ class Bus:
     def _snapshot_restored(self, changed: set[int]) -> None:
         """emulator/snapshot.py put words back: the compiled instructions of every page whose
         words changed (by the container's id), or that is gone, are compiled again."""
+        self._device_at.clear()
         live = {p for p, page in self._pages.items() if id(page) not in changed}
         for a in [a for a in self.code_cache if (a >> PAGE_BITS) not in live]:
             del self.code_cache[a]
@@ -276,11 +284,21 @@ class Bus:
             if self.on_report:
                 self.on_report(msg)
 
+    def _region_of(self, a: int) -> Region | None:
+        """region_at(a), remembered for a device's address (read and write)."""
+        r = self.region_at(a)
+        if r is not None and r.device is not None and \
+                len(self._device_at) < DEVICE_ADDRESSES_KEPT:
+            self._device_at[a] = r
+        return r
+
     def read(self, a: int) -> int:
         a &= ADDRESS_MASK
         if self.backend is not None:
             return self.backend.bus_read(a)
-        r = self.region_at(a)
+        r = self._device_at.get(a)
+        if r is None:
+            r = self._region_of(a)
         if r is None:
             self._unmapped("read", a)
             v = 0
@@ -299,7 +317,9 @@ class Bus:
         if self.backend is not None:
             self.backend.bus_write(a, value)
             return
-        r = self.region_at(a)
+        r = self._device_at.get(a)
+        if r is None:
+            r = self._region_of(a)
         if self.observer is not None:
             self.observer("w", a, value, r)
         if r is None:

@@ -72,6 +72,28 @@ def test_device_region_and_observer():
     assert seen == [("r", 0x400001, 0x1234), ("w", 0x400000, 0x4E)]
 
 
+def test_device_addresses_remembered_within_bound_and_forgotten_by_a_restore(monkeypatch):
+    from emulator import bus as bus_mod
+    from emulator import snapshot
+    monkeypatch.setattr(bus_mod, "DEVICE_ADDRESSES_KEPT", 2)
+    bus = Bus(unmapped="ignore")
+    a, b = Dev(), Dev()
+    bus.map(0x400000, 0x40000F, a, "a")
+    before = snapshot.take(bus)             # (device b not mapped yet)
+    bus.map(0x400010, 0x40001F, b, "b")
+    assert bus.read(0x400011) == 0x1234     # remembered (b's region), then 0x400000
+    for k in range(0x400000, 0x400020):     # more addresses than are remembered
+        bus.write(k, k & 0xFF)
+    assert [e[1] for e in a.log] == list(range(0x400000, 0x400010))
+    assert [e[1] for e in b.log] == [0x400011] + list(range(0x400010, 0x400020))
+    assert sorted(bus._device_at) == [0x400000, 0x400011]
+    bus.read(0x400011)
+    snapshot.restore(before)
+    # b is not on the restored bus: the address is unmapped again, not b's
+    assert bus.read(0x400011) == 0 and b.log[-1] == ("r", 0x400011)
+    assert bus.read(0x400001) == 0x1234 and a.log[-1] == ("r", 0x400001)
+
+
 def test_flat_ram_fills_gaps_lazily():
     bus, sched, cpu = build_bare(core="python")          # looks at the Python bus's pages
     r = bus.region_at(0x123456)

@@ -2182,7 +2182,7 @@ class _Gen:
         X, Y = self.tmp("x"), self.tmp("y")
         e(f"{X} = {x}")
         e(f"{Y} = {y}")
-        zn = f"({res} == 0) << 2 | ({res} >> 31) << 3"
+        zn = _zn(res)
         if kind in isa.INT_ARITH:
             self._int_arith(isa.INT_ARITH[kind], X, Y, res, nf)
         elif kind in ("and", "andn", "or", "xor", "not"):
@@ -2258,8 +2258,11 @@ class _Gen:
         e(sat, 1)
         if op.carry and isa.INT_OVM_CARRY == "clear":
             e(f"{c} = 0", 1)
-        z = f"({t} == 0)" if isa.INT_OVERFLOW_Z == "exact" else f"({res} == 0)"
-        e(f"{nf} = {carry}v << 1 | {z} << 2 | ({t} < 0) << 3")
+        if isa.INT_OVERFLOW_Z == "exact":
+            # Z and N of the exact result (the fewest operations)
+            e(f"{nf} = {carry}v << 1 | (8 if {t} < 0 else 0 if {t} else 4)")
+        else:
+            e(f"{nf} = {carry}v << 1 | ({res} == 0) << 2 | ({t} < 0) << 3")
         self.nf_bits[nf] = 0xF if carry else 0xE       # (the carry rules give 0 or 1)
 
     # -- float ALU ---------------------------------------------------------------------------------
@@ -2308,6 +2311,12 @@ _FLT2 = {"addf": ("addf", "dst", "src"), "subf": ("subf", "dst", "src"),
          "norm": ("norm", None, "src"), "rnd": ("rnd", None, "src"), "ldf": ("ldf", None, "src"),
          "ldfi": ("ldf", None, "src"), "ldfcond": ("ldf", None, "src")}
 _FLT3 = {"addf3": "addf", "subf3": "subf", "mpyf3": "mpyf"}
+
+
+def _zn(v: str) -> str:
+    """The flag word (Z 4, N 8) of a 32-bit value `v`: Z when it is 0, else N from bit 31 (in
+    the form with the fewest operations; parenthesized, for use inside an expression)."""
+    return f"({v} >> 28 & 8 if {v} else 4)"
 
 
 def _regnum(op) -> int:
@@ -2475,11 +2484,13 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
         if sem == "popf":
             e(f"r[{dn}] = s2e({v})")
             e(f"nf = ldf_flags(r[{dn}])")
+            g.nf_bits["nf"] = 0xC                   # (fpu.ldf_flags: N and Z)
             g.set_flags(mask, "nf")
         else:
             g.int_dst(dn, v)
             if dn < 8 and mask:
-                e(f"nf = ({v} == 0) << 2 | ({v} >> 31) << 3")
+                e(f"nf = {_zn(v)}")
+                g.nf_bits["nf"] = 0xC
                 g.set_flags(mask, "nf")
         e(f"return {nxt}")
         return
@@ -2511,7 +2522,8 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
             e(f"r[{n2}] = r[{n2}] & 0xFF00000000 | {m2}")
             e(f"r[{n1}] = r[{n1}] & 0xFF00000000 | {m1}")
             if mask:
-                e(f"nf = ({m1} == 0) << 2 | ({m1} >> 31) << 3")
+                e(f"nf = {_zn(m1)}")
+        g.nf_bits["nf"] = 0xC                       # (N and Z, either way)
         g.set_flags(mask, "nf")
         e(f"return {nxt}")
         return

@@ -333,10 +333,11 @@ class CPU:
     """See the module docstring.  `mode` is the MCBL/MP pin: "microprocessor" or "bootloader"."""
     #: not machine state (emulator/snapshot.py): the debugger's breakpoints and observers, the
     #: run loop built for them, the compiled instructions (the bus drops a changed page's) and
-    #: their cycles (_snapshot_taking folds the runs counted with them first)
+    #: their cycles (_snapshot_taking folds the runs counted with them first), the delay slots
+    #: found fit (by cache entry)
     _SNAPSHOT_SKIP = ("breakpoints", "_observers", "_ns", "code", "_cyc_of", "_blocks",
                       "_blk_seen", "_superblocks", "_traces", "_brl", "_trace_ends", "_blk_src",
-                      "_trace_prof", "_trace_prof_u")
+                      "_trace_prof", "_trace_prof_u", "_slot_ok")
 
     def __init__(self, bus: Bus, sched, mode: str = "microprocessor", onchip: bool = True):
         if mode not in MODES:

@@ -2181,11 +2181,11 @@ class _Gen:
         e = self.emit
         res, nf = self.tmp("res"), (self.tmp("nf") if flags else None)
         X, Y = self.tmp("x"), self.tmp("y")
-        e(f"{X} = {x}")
-        e(f"{Y} = {y}")
+        self._u32(X, x)
+        self._u32(Y, y)
         zn = _zn(res)
         if kind in isa.INT_ARITH:
-            self._int_arith(isa.INT_ARITH[kind], X, Y, res, nf)
+            self._int_arith(isa.INT_ARITH[kind], X, Y, res, nf, _literal(x), _literal(y))
         elif kind in ("and", "andn", "or", "xor", "not"):
             expr = {"and": f"{X} & {Y}", "andn": f"{X} & ({Y} ^ 0xFFFFFFFF)",
                     "or": f"{X} | {Y}", "xor": f"{X} ^ {Y}", "not": f"{Y} ^ 0xFFFFFFFF"}[kind]
@@ -2222,14 +2222,26 @@ class _Gen:
             raise AssertionError(kind)
         return res, nf
 
-    def _int_arith(self, op: "isa.IntArith", X: str, Y: str, res: str, nf: str | None) -> None:
+    def _u32(self, name: str, expr: str) -> None:
+        """name = expr, a 32-bit operand; R0-R7's low 32 bits (int_src) are masked only where
+        bits 39-32 are set (no new int object otherwise)."""
+        m = _REG_LOW32.match(expr)
+        if m:
+            self.emit(f"{name} = r[{m.group(1)}]")
+            self.emit(f"if {name} > 0xFFFFFFFF:")
+            self.emit(f"{name} = {name} & 0xFFFFFFFF", 1)
+        else:
+            self.emit(f"{name} = {expr}")
+
+    def _int_arith(self, op: "isa.IntArith", X: str, Y: str, res: str, nf: str | None,
+                   xv: int | None = None, yv: int | None = None) -> None:
         """res (and, when nf is given, the flag bits nf) of an emulator.isa.IntArith: the
         infinitely precise result, then the stored value (saturated under OVM) and the flags the
-        table's rule gives (isa.IntArith's docstring; INT_OVERFLOW_Z, INT_OVM_CARRY)."""
+        table's rule gives (isa.IntArith's docstring; INT_OVERFLOW_Z, INT_OVM_CARRY).  xv, yv:
+        an operand's value when it is a literal (its signed value is written as one)."""
         e = self.emit
         names = {}
-        for name, expr in (("sx", f"(({X} ^ 0x80000000) - 0x80000000)"),
-                           ("sy", f"(({Y} ^ 0x80000000) - 0x80000000)"),
+        for name, expr in (("sx", _signed32(X, xv)), ("sy", _signed32(Y, yv)),
                            ("ux", X), ("uy", Y),
                            ("sx24", f"((({X} & 0xFFFFFF) ^ 0x800000) - 0x800000)"),
                            ("sy24", f"((({Y} & 0xFFFFFF) ^ 0x800000) - 0x800000)"),
@@ -2312,6 +2324,26 @@ _FLT2 = {"addf": ("addf", "dst", "src"), "subf": ("subf", "dst", "src"),
          "norm": ("norm", None, "src"), "rnd": ("rnd", None, "src"), "ldf": ("ldf", None, "src"),
          "ldfi": ("ldf", None, "src"), "ldfcond": ("ldf", None, "src")}
 _FLT3 = {"addf3": "addf", "subf3": "subf", "mpyf3": "mpyf"}
+
+
+#: int_src's form of R0-R7's low 32 bits
+_REG_LOW32 = re.compile(r"^\(r\[([0-7])\] & 0xFFFFFFFF\)$")
+
+
+def _literal(expr: str) -> int | None:
+    """The value of an operand that is an integer literal (int_src), else None."""
+    try:
+        return int(expr, 0)
+    except ValueError:
+        return None
+
+
+def _signed32(name: str, value: int | None) -> str:
+    """The signed value of the 32-bit operand `name` (two's complement; a literal's written as
+    its value; else the subtraction only for a negative one: no new int object otherwise)."""
+    if value is not None:
+        return str(value - (value >> 31 << 32))
+    return f"({name} if {name} < 0x80000000 else {name} - 0x100000000)"
 
 
 def _zn(v: str) -> str:
@@ -2520,8 +2552,8 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
             if mask:
                 e(f"nf = ldf_flags(r[{n1}])")
         else:
-            e(f"r[{n2}] = r[{n2}] & 0xFF00000000 | {m2}")
-            e(f"r[{n1}] = r[{n1}] & 0xFF00000000 | {m1}")
+            e(_r40_store(n2, m2))
+            e(_r40_store(n1, m1))
             if mask:
                 e(f"nf = {_zn(m1)}")
         g.nf_bits["nf"] = 0xC                       # (N and Z, either way)
@@ -2628,12 +2660,19 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
     raise AssertionError(f"no semantics for {sem!r}")
 
 
+def _r40_store(n: int, expr: str) -> str:
+    """An integer result `expr` (32 bits, a name or literal) into R0-R7, whose bits 39-32 stay
+    (SPRU031 3.1.1, see the module docstring): stored as it is where they are 0 (no new int
+    object), else merged."""
+    return f"r[{n}] = {expr} if r[{n}] <= 0xFFFFFFFF else r[{n}] & 0xFF00000000 | {expr}"
+
+
 def _int_dst_line(n: int, expr: str) -> str:
     """The store of an integer result into register n: R0-R7 keep their bits 39-32; RS and RC
     are stored as they are (CPU._wreg would only store them: no side effect, and the hot loops
     read them live), the other special registers go through _wreg."""
     if n < 8:
-        return f"r[{n}] = r[{n}] & 0xFF00000000 | {expr}"
+        return _r40_store(n, expr)
     if n in (REG_RS, REG_RC):
         return f"r[{n}] = ({expr}) & 0xFFFFFFFF"
     if n in SPECIAL_REGS:
@@ -2701,7 +2740,7 @@ def _gen_par_store(g: _Gen, f, d: Decoded, mask: int) -> None:
     if is_float_dst:
         e(f"r[{dn}] = {res}")
     else:
-        e(f"r[{dn}] = r[{dn}] & 0xFF00000000 | {res}")
+        e(_r40_store(dn, res))
     g.set_flags(mask, nf)
     e(f"return {g.nxt}")
 
@@ -2729,8 +2768,8 @@ def _gen_par_mpy(g: _Gen, f, d: Decoded, mask: int) -> None:
     else:
         m, fm = g.int_op("mpy", va, vb, True)
         s, fs = g.int_op("add" if aname == "addi3" else "sub", vd, vc, True)
-        e(f"r[{n1}] = r[{n1}] & 0xFF00000000 | {m}")
-        e(f"r[{n2}] = r[{n2}] & 0xFF00000000 | {s}")
+        e(_r40_store(n1, m))
+        e(_r40_store(n2, s))
         nz = f"({fs} & 0xC) | " if PAR_MPY_NZ == "add" else ""
         e(f"nf = {nz}(({fm} | {fs}) & 0x2)")
     g.set_flags(mask, "nf")

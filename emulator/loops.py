@@ -279,6 +279,27 @@ def straight(runs: bool, repeat: bool) -> str:
 
 
 @_piece
+def plain(runs: bool) -> str:
+    """The untimed loop without superblocks (`runs`: with the profile by runs): `straight`
+    (with the block-end test while a block repeat is on) and what a call for attention asks,
+    then the events due at the limit (`fire_due`), until run() must look."""
+    return _fill("""
+        while cyc < lim[0]:
+            if re_ < 0:
+                {flat}
+            else:
+                {repeat}
+            if not lim[0]:
+                {attention}
+            pc = npc
+        if not lim[0] or cyc >= end or not events_here:
+            break
+        {fire}
+        """, flat=straight(runs, False), repeat=straight(runs, True), attention=attention(runs),
+                 fire=fire_due(runs))
+
+
+@_piece
 def attention(runs: bool) -> str:
     """After `straight` stopped at a call for attention: the block end with the live registers
     (the instruction may have written ST/RS/RE/RC), a delayed branch's slots (CPU._slots), then
@@ -620,30 +641,10 @@ def _fast(self, limit: int) -> None:
                 pc = npc
         while blocks is None and runs is None:
             # without superblocks: the loop at the end without their tests
-            while cyc < lim[0]:
-                if re_ < 0:
-                    @straight(runs=False, repeat=False)
-                else:
-                    @straight(runs=False, repeat=True)
-                if not lim[0]:
-                    @attention(runs=False)
-                pc = npc
-            if not lim[0] or cyc >= end or not events_here:
-                break
-            @fire_due()
+            @plain(runs=False)
         while blocks is None and runs is not None:
             # the same with the profile by runs (RUN_PROFILE)
-            while cyc < lim[0]:
-                if re_ < 0:
-                    @straight(runs=True, repeat=False)
-                else:
-                    @straight(runs=True, repeat=True)
-                if not lim[0]:
-                    @attention(runs=True)
-                pc = npc
-            if not lim[0] or cyc >= end or not events_here:
-                break
-            @fire_due(runs=True)
+            @plain(runs=True)
         while not tracing and cyc < lim[0]:
             res = None
             if blocks is not None:

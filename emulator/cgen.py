@@ -457,6 +457,8 @@ def _body(g: CGen) -> None:
                 g.set_flags(mask, nf)
                 g.depth -= 1
                 e("}")
+        if sem == "ldii":
+            e("interlock(m, 0);")           # SPRU031 table 7-2: as LDFI, an integer
         e(f"return {nxt};")
         return
 

@@ -681,7 +681,9 @@ class CPU:
         self._idle_at = None
 
     def violation(self, what: str) -> None:
-        msg = f"cycle {self.cycles} PC 0x{self.pc_of_current_instruction:06x}: {what}"
+        # (sched.now: the instruction's start cycle; self.cycles is the hot loops' only when
+        # they leave)
+        msg = f"cycle {self.sched.now} PC 0x{self.pc_of_current_instruction:06x}: {what}"
         self.violations.append(msg)
         if self.on_violation:
             self.on_violation(what)
@@ -2404,6 +2406,8 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
             g.int_dst(dn, res)
         if flags:
             g.set_flags(mask, nf)
+        if sem == "ldii":
+            e("interlock_('load')")         # SPRU031 table 7-2: as LDFI, an integer
         e(f"return {nxt}")
         return
 

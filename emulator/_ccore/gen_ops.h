@@ -3040,6 +3040,7 @@ static inline __attribute__((always_inline)) uint32_t opk_143(Machine *m, const 
     if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
+    interlock(m, 0);
     return nxt;
 }
 static uint32_t op_143(Machine *m, const Op *op, uint32_t pc) { return opk_143(m, op, pc, CTX_ANY); }
@@ -3063,6 +3064,7 @@ static inline __attribute__((always_inline)) uint32_t opk_144(Machine *m, const 
     if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
+    interlock(m, 0);
     return nxt;
 }
 static uint32_t op_144(Machine *m, const Op *op, uint32_t pc) { return opk_144(m, op, pc, CTX_ANY); }

@@ -221,7 +221,11 @@ RUNS_PENDING = 4096
 #: of the robot trace: timed 1.24-1.32x real time off against 1.10-1.18x on, untimed 3.0x against
 #: 2.4x; 15 s timed 1.12x against 1.15x); the bench's integer kernel runs 1.4x faster untimed.
 #: Since the steady path has its own loop (LAZY_STEADY; blocks run instead of it) they are slower
-#: on the board still: 4 s of the robot trace after the first, timed, 0.91x the speed off
+#: on the board still: 4 s of the robot trace after the first, timed, 0.91x the speed off.
+#: Untimed with the profile by runs, blocks tried only where a run starts were measured too (not
+#: kept): they ran 52 % of the instructions (5.3 a block) and saved about 0.6 % of the host
+#: instructions (callgrind), while the code cache they need (bus.CodeCache, a dict subclass that
+#: tells them of dropped entries) costs 3 %
 SUPERBLOCKS = False
 #: instructions at most in one superblock (our choice)
 BLOCK_MAX_INSTRUCTIONS = 32

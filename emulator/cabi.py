@@ -17,7 +17,7 @@ OPF_FORBIDDEN_IN_SLOT, OPF_FLUSH, OPF_IDLE, OPF_ILLEGAL = 1, 2, 4, 8
 OPF_NOP = 16        # NOP with a register operand (or none): does nothing but take its cycles
 OPF_COND_FLUSH = 32  # a flushing instruction with a condition (it flushes untaken only by a setting)
 RP_SLOT = 1         # forbidden instruction in a delay slot: a = word
-RP_INTERLOCK = 2    # LDFI/LDII/SIGI waits for XF1: a = kind (0 load, 2 sigi)
+RP_INTERLOCK = 2    # LDFI/LDII/SIGI waits for XF1: a = kind (isa.INTERLOCK_KINDS' index)
 RP_SERIAL = 3       # serial port 0 enabled
 RP_ROM_WRITE = 4    # a = address, b = value, c = region index
 RP_UNMAPPED = 5     # a = address, b = 0 read / 1 write (policy warn)

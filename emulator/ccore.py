@@ -740,7 +740,7 @@ class CCPU:
             if kind == RP_SLOT:
                 what = f"{decode(a, pc).mnemonic} in a delay slot (not allowed, SPRU031 13)"
             elif kind == RP_INTERLOCK:
-                what = (f"interlocked {'sigi' if a == 2 else 'load'} waits for XF1 = 0, which "
+                what = (f"interlocked {isa.INTERLOCK_KINDS[a]} waits for XF1 = 0, which "
                         f"never comes")
             elif kind == RP_SERIAL:
                 what = "serial port 0 enabled: not connected on this board"

@@ -90,6 +90,9 @@ CONSTANTS = (
     ("FP_EXT_MAX_POS", "emulator.fpu", "EXT_MAX_POS"),
     ("FP_EXT_MAX_NEG", "emulator.fpu", "EXT_MAX_NEG"),
     ("FP_SINGLE_MAX_POS40", "emulator.fpu", "SINGLE_MAX_POS40"),
+    ("INTERLOCK_LOAD", "emulator.isa", "INTERLOCK_LOAD"),
+    ("INTERLOCK_STORE", "emulator.isa", "INTERLOCK_STORE"),
+    ("INTERLOCK_SIGI", "emulator.isa", "INTERLOCK_SIGI"),
 )
 
 
@@ -457,8 +460,6 @@ def _body(g: CGen) -> None:
                 g.set_flags(mask, nf)
                 g.depth -= 1
                 e("}")
-        if sem == "ldii":
-            e("interlock(m, 0);")           # SPRU031 table 7-2: as LDFI, an integer
         e(f"return {nxt};")
         return
 
@@ -500,8 +501,6 @@ def _body(g: CGen) -> None:
         res, nf = g.flt_op(kind, x, y)
         e(f"R[{dn}] = {res};")
         g.set_flags(mask, nf)
-        if sem == "ldfi":
-            e("interlock(m, 0);")
         e(f"return {nxt};")
         return
 
@@ -559,8 +558,6 @@ def _body(g: CGen) -> None:
         e(f"uint32_t sv = {val};")
         a = g.ea(raw["dst"])
         g.write_mem(a, "sv")
-        if sem in ("stfi", "stii"):
-            e("interlock(m, 1);")
         e(f"return {nxt};")
         return
     if sem in ("push", "pushf"):
@@ -706,7 +703,6 @@ def _body(g: CGen) -> None:
         e(f"return {nxt};")
         return
     if sem == "sigi":
-        e("interlock(m, 2);")
         e(f"return {nxt};")
         return
     if sem == "swi":
@@ -824,6 +820,11 @@ def generate() -> str:
         f = isa.FORMS[i]
         g = CGen(f, modes)
         _body(g)
+        kind = isa.INTERLOCKED.get(f.sem)
+        if kind is not None:
+            # after the instruction's own work, before its return (its only one)
+            assert g.lines[-1] == "return nxt;", g.lines
+            g.lines.insert(len(g.lines) - 1, f"interlock(m, INTERLOCK_{kind.upper()});")
         out.append("")
         out.append(f"/* {f.name} {' '.join(modes)} ({f.sem}) */")
         out.append(f"static inline __attribute__((always_inline)) uint32_t opk_{hid}("

@@ -2370,6 +2370,11 @@ def _generate(d: Decoded) -> str:
         g.emit(f"return {g.nxt}")
     else:
         _gen_body(g, f, d)
+        kind = isa.INTERLOCKED.get(f.sem)
+        if kind is not None:
+            # after the instruction's own work, before its return (its only one)
+            assert g.lines[-1] == f"return {g.nxt}", g.lines
+            g.lines.insert(len(g.lines) - 1, f"interlock_({kind!r})")
     body = "\n".join("    " + ln for ln in g.lines)
     return f"def h():\n{body}\n"
 
@@ -2410,8 +2415,6 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
             g.int_dst(dn, res)
         if flags:
             g.set_flags(mask, nf)
-        if sem == "ldii":
-            e("interlock_('load')")         # SPRU031 table 7-2: as LDFI, an integer
         e(f"return {nxt}")
         return
 
@@ -2446,8 +2449,6 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
         res, nf = g.flt_op(kind, x, y)
         e(f"r[{dn}] = {res}")
         g.set_flags(mask, nf)
-        if sem == "ldfi":
-            e("interlock_('load')")
         e(f"return {nxt}")
         return
 
@@ -2503,8 +2504,6 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
         e(f"sv = {val}")
         a = g.ea(raw["dst"])
         g.write_mem(a, "sv")
-        if sem in ("stfi", "stii"):
-            e("interlock_('store')")
         e(f"return {nxt}")
         return
     if sem in ("push", "pushf"):
@@ -2659,7 +2658,6 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
         e(f"return {nxt}")
         return
     if sem == "sigi":
-        e("interlock_('sigi')")
         e(f"return {nxt}")
         return
     if sem == "swi":

@@ -214,6 +214,14 @@ INT_ARITH = {
     "abs": IntArith("ABS(sy)"),
 }
 
+#: the interlocked operations (SPRU031 7.4, table 7-2) and what each does to the interlock after
+#: its own work: "load" signals it (XF0 low) and waits for XF1 = 0, "store" clears it (XF0
+#: high), "sigi" signals, waits and clears
+INTERLOCKED = {"ldfi": "load", "ldii": "load", "sigi": "sigi", "stfi": "store", "stii": "store"}
+#: the kinds' numbers in the compiled core (interlock(m, kind), its reports: emulator.cabi)
+INTERLOCK_LOAD, INTERLOCK_STORE, INTERLOCK_SIGI = range(3)
+INTERLOCK_KINDS = {INTERLOCK_LOAD: "load", INTERLOCK_STORE: "store", INTERLOCK_SIGI: "sigi"}
+
 #: Z after an integer overflow.  "exact": Z = (the infinitely precise result == 0), so
 #: 0x80000000 + 0x80000000 (stored 0) gives Z = 0 - SPRU031 13-28 takes every flag of an
 #: overflowing arithmetic instruction from the infinitely precise result, and GCC's c4x port

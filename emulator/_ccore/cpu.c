@@ -395,12 +395,12 @@ static void set_xf0(Machine *m, int level) {
     if (old & IOF_IO[0]) m->r[24] = (old & ~(uint64_t)IOF_OUT[0]) | (level ? IOF_OUT[0] : 0);
 }
 
-/* kind 0 load, 1 store, 2 sigi (emulator.cpu CPU._interlock) */
+/* kind: emulator.isa.INTERLOCKED's, by number (emulator.cpu CPU._interlock) */
 static void interlock(Machine *m, int kind) {
-    if (kind == 0 || kind == 2) {
+    if (kind == INTERLOCK_LOAD || kind == INTERLOCK_SIGI) {
         set_xf0(m, 0);
         if (m->xf_in[1] && !(m->r[24] & IOF_IO[1])) report(m, RP_INTERLOCK, kind, 0, 0);
-        if (kind == 2) set_xf0(m, 1);
+        if (kind == INTERLOCK_SIGI) set_xf0(m, 1);
     } else {
         set_xf0(m, 1);
     }

@@ -42,6 +42,9 @@
 #define FP_EXT_MAX_POS 0x7f7fffffffull  /* emulator.fpu.EXT_MAX_POS */
 #define FP_EXT_MAX_NEG 0x7f80000000ull  /* emulator.fpu.EXT_MAX_NEG */
 #define FP_SINGLE_MAX_POS40 0x7f7fffff00ull  /* emulator.fpu.SINGLE_MAX_POS40 */
+#define INTERLOCK_LOAD 0  /* emulator.isa.INTERLOCK_LOAD */
+#define INTERLOCK_STORE 1  /* emulator.isa.INTERLOCK_STORE */
+#define INTERLOCK_SIGI 2  /* emulator.isa.INTERLOCK_SIGI */
 #define RK_PLAIN 0  /* emulator.cabi */
 #define RK_ONCHIP 1  /* emulator.cabi */
 #define RK_DEVICE 2  /* emulator.cabi */

@@ -2998,7 +2998,7 @@ static inline __attribute__((always_inline)) uint32_t opk_141(Machine *m, const 
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     R[op->o[1].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-    interlock(m, 0);
+    interlock(m, INTERLOCK_LOAD);
     return nxt;
 }
 static uint32_t op_141(Machine *m, const Op *op, uint32_t pc) { return opk_141(m, op, pc, CTX_ANY); }
@@ -3016,7 +3016,7 @@ static inline __attribute__((always_inline)) uint32_t opk_142(Machine *m, const 
     uint64_t res4 = fr6.v; uint32_t nf5 = fr6.f;
     R[op->o[1].reg] = res4;
     R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf5 & 0x1e) | ((uint64_t)(nf5 & 2) << 4) | ((uint64_t)(nf5 & 16) << 2);
-    interlock(m, 0);
+    interlock(m, INTERLOCK_LOAD);
     return nxt;
 }
 static uint32_t op_142(Machine *m, const Op *op, uint32_t pc) { return opk_142(m, op, pc, CTX_ANY); }
@@ -3040,7 +3040,7 @@ static inline __attribute__((always_inline)) uint32_t opk_143(Machine *m, const 
     if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    interlock(m, 0);
+    interlock(m, INTERLOCK_LOAD);
     return nxt;
 }
 static uint32_t op_143(Machine *m, const Op *op, uint32_t pc) { return opk_143(m, op, pc, CTX_ANY); }
@@ -3064,7 +3064,7 @@ static inline __attribute__((always_inline)) uint32_t opk_144(Machine *m, const 
     if (op->o[1].reg < 8) {
         R[21] = (R[21] & 0xffffffe1ULL) | (uint64_t)(nf4 & 0x1e) | ((uint64_t)(nf4 & 2) << 4) | ((uint64_t)(nf4 & 16) << 2);
     }
-    interlock(m, 0);
+    interlock(m, INTERLOCK_LOAD);
     return nxt;
 }
 static uint32_t op_144(Machine *m, const Op *op, uint32_t pc) { return opk_144(m, op, pc, CTX_ANY); }
@@ -3104,7 +3104,7 @@ static inline __attribute__((always_inline)) uint32_t opk_147(Machine *m, const 
     uint32_t sv = ext_to_single(R[op->o[0].reg]);
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
     WRK(a1, sv);
-    interlock(m, 1);
+    interlock(m, INTERLOCK_STORE);
     return nxt;
 }
 static uint32_t op_147(Machine *m, const Op *op, uint32_t pc) { return opk_147(m, op, pc, CTX_ANY); }
@@ -3118,7 +3118,7 @@ static inline __attribute__((always_inline)) uint32_t opk_148(Machine *m, const 
     uint32_t sv = ext_to_single(R[op->o[0].reg]);
     uint32_t a1 = ea_ind(m, &op->o[1]);
     WRK(a1, sv);
-    interlock(m, 1);
+    interlock(m, INTERLOCK_STORE);
     return nxt;
 }
 static uint32_t op_148(Machine *m, const Op *op, uint32_t pc) { return opk_148(m, op, pc, CTX_ANY); }
@@ -3158,7 +3158,7 @@ static inline __attribute__((always_inline)) uint32_t opk_151(Machine *m, const 
     uint32_t sv = ((uint32_t)R[op->o[0].reg]);
     uint32_t a1 = (uint32_t)(R[16] & 0xFF) << 16 | (uint32_t)op->o[1].val;
     WRK(a1, sv);
-    interlock(m, 1);
+    interlock(m, INTERLOCK_STORE);
     return nxt;
 }
 static uint32_t op_151(Machine *m, const Op *op, uint32_t pc) { return opk_151(m, op, pc, CTX_ANY); }
@@ -3172,7 +3172,7 @@ static inline __attribute__((always_inline)) uint32_t opk_152(Machine *m, const 
     uint32_t sv = ((uint32_t)R[op->o[0].reg]);
     uint32_t a1 = ea_ind(m, &op->o[1]);
     WRK(a1, sv);
-    interlock(m, 1);
+    interlock(m, INTERLOCK_STORE);
     return nxt;
 }
 static uint32_t op_152(Machine *m, const Op *op, uint32_t pc) { return opk_152(m, op, pc, CTX_ANY); }
@@ -3467,7 +3467,7 @@ static inline __attribute__((always_inline)) uint32_t opk_173(Machine *m, const 
     uint64_t *R = m->r;
     uint32_t nxt = (pc + 1) & 0xFFFFFF;
     (void)R; (void)nxt; (void)pc; (void)ctx_;
-    interlock(m, 2);
+    interlock(m, INTERLOCK_SIGI);
     return nxt;
 }
 static uint32_t op_173(Machine *m, const Op *op, uint32_t pc) { return opk_173(m, op, pc, CTX_ANY); }

@@ -2145,7 +2145,7 @@ class _Gen:
     def int_src(self, op) -> str:
         if isinstance(op, Reg):
             n = REG_NUM[op.name]
-            return f"(r[{n}] & 0xFFFFFFFF)" if n < 8 else f"r[{n}]"
+            return _LOW32.format(n) if n < 8 else f"r[{n}]"
         if isinstance(op, Imm):
             return f"{int(op.value) & M32:#x}"
         if isinstance(op, ShortFloat):
@@ -2231,7 +2231,7 @@ class _Gen:
     def _u32(self, name: str, expr: str) -> None:
         """name = expr, a 32-bit operand; R0-R7's low 32 bits (int_src) are masked only where
         bits 39-32 are set (no new int object otherwise)."""
-        m = _REG_LOW32.match(expr)
+        m = _REG_LOW32.fullmatch(expr)
         if m:
             self.emit(f"{name} = r[{m.group(1)}]")
             self.emit(f"if {name} > 0xFFFFFFFF:")
@@ -2332,8 +2332,9 @@ _FLT2 = {"addf": ("addf", "dst", "src"), "subf": ("subf", "dst", "src"),
 _FLT3 = {"addf3": "addf", "subf3": "subf", "mpyf3": "mpyf"}
 
 
-#: int_src's form of R0-R7's low 32 bits
-_REG_LOW32 = re.compile(r"^\(r\[([0-7])\] & 0xFFFFFFFF\)$")
+#: int_src's form of R0-R7's low 32 bits, and a pattern that finds it (_Gen._u32)
+_LOW32 = "(r[{}] & 0xFFFFFFFF)"
+_REG_LOW32 = re.compile(re.escape(_LOW32).replace(re.escape("{}"), "([0-7])"))
 
 
 def _literal(expr: str) -> int | None:
@@ -2498,19 +2499,19 @@ def _gen_body(g: _Gen, f, d: Decoded) -> None:
         return
 
     if sem in ("sti", "stii", "stf", "stfi"):
-        sn = _regnum(raw["src"])
-        val = f"e2s(r[{sn}])" if sem.startswith("stf") else \
-            (f"(r[{sn}] & 0xFFFFFFFF)" if sn < 8 else f"r[{sn}]")
-        e(f"sv = {val}")
+        if sem.startswith("stf"):
+            e(f"sv = e2s(r[{_regnum(raw['src'])}])")
+        else:
+            g._u32("sv", g.int_src(raw["src"]))
         a = g.ea(raw["dst"])
         g.write_mem(a, "sv")
         e(f"return {nxt}")
         return
     if sem in ("push", "pushf"):
-        sn = _regnum(raw["src"])
-        val = f"e2s(r[{sn}])" if sem == "pushf" else \
-            (f"(r[{sn}] & 0xFFFFFFFF)" if sn < 8 else f"r[{sn}]")
-        e(f"sv = {val}")
+        if sem == "pushf":
+            e(f"sv = e2s(r[{_regnum(raw['src'])}])")
+        else:
+            g._u32("sv", g.int_src(raw["src"]))
         e("r[20] = (r[20] + 1) & 0xFFFFFFFF")
         e("a = r[20] & 0xFFFFFF")
         g.write_mem("a", "sv")

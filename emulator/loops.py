@@ -140,13 +140,12 @@ def resume(also: str = "") -> str:
 
 
 @_piece
-def block_end(next_known: bool = False, back: bool = False, also: str = "",
-              slots: bool = False) -> str:
+def block_end(next_known: bool = False, back: bool = False, also: str = "") -> str:
     """The block end after an instruction at pc (next PC npc): RE and RM as at the loop's start
     (re_, re1: RE and RE + 1, -5 when no block repeat is on) unless the instruction called for
     attention, when it may have written ST/RS/RE/RC: then the live registers decide, as in _step.
     `next_known`: npc is known to be pc + 1 here; `back`: note a jump back (rptb_count);
-    `also`: as resume's; `slots`: a delayed branch's slots run here (CPU._slots, untimed)."""
+    `also`: as resume's."""
     return _fill("""
         if {test} or not lim[0]:
             # the block end (RE and RM as at the loop's start); when this instruction
@@ -157,16 +156,10 @@ def block_end(next_known: bool = False, back: bool = False, also: str = "",
                 @rptb_count(back={back_arg})
             if not lim[0]:
                 # a call for attention: go on here when run() would come straight back
-                {slots}
                 @resume(also={also})
         """, test="pc == re_" if next_known else "npc == re1 and pc == re_",
                  live=LIVE_END.replace(" and npc == pc + 1", "") if next_known else LIVE_END,
-                 back="back = False" if back else "", back_arg=repr(back), also=repr(also),
-                 slots=_fill("""
-                     if self._delay:
-                         npc, cyc, k = self._slots(npc, cyc, end)
-                         n += k
-                     """) if slots else "")
+                 back="back = False" if back else "", back_arg=repr(back), also=repr(also))
 
 
 @_piece

@@ -110,6 +110,8 @@ class Usart8251:
     KIND = "usart8251"
     REGISTERS = ("data", "control")
     LINES = ("txrdy", "rxrdy", "txempty", "syndet")
+    #: the output pins' levels before the first drive: none (every pin is driven then)
+    _UNDRIVEN = (None,) * len(LINES)
     SIGNALS = LINES
 
     def __init__(self, name: str, ctx, data_addr: int, control_addr: int, baud,
@@ -423,10 +425,6 @@ class Usart8251:
             return
         self._pins = levels
         set_line = self.ctx.set_line
-        if old is None:
-            for name, level in zip(self._line_names, levels):
-                set_line(name, level)
-            return
-        for name, was, level in zip(self._line_names, old, levels):
+        for name, was, level in zip(self._line_names, old or self._UNDRIVEN, levels):
             if was is not level:
                 set_line(name, level)

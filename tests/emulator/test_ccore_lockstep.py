@@ -125,6 +125,18 @@ def pick_word(rng):
             return w
 
 
+def stream_both_ways(rng, n: int, timing: int, switch, cycles: int, ends) -> list:
+    """Stream n (40 words from rng, looped by BR CODE) run on the Python core with a switch on
+    and off (`switch(cpu, on)`), `cycles` long: [ends(bus, cpu, reason) on, off] to compare."""
+    code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
+    out = []
+    for on in (True, False):
+        bus, sched, cpu = stream_machine(code, n, timing, "python")
+        switch(cpu, on)
+        out.append(ends(bus, cpu, cpu.run(cycles)))
+    return out
+
+
 def address(rng):
     r = rng.random()
     if r < 0.35:

@@ -11,7 +11,7 @@ import pytest
 from emulator import cpu as cpu_mod
 from emulator import isa
 from emulator.decode import decode
-from tests.emulator.test_ccore_lockstep import CODE, pick_word, random_word, state, \
+from tests.emulator.test_ccore_lockstep import CODE, random_word, state, stream_both_ways, \
     stream_machine
 
 
@@ -107,14 +107,14 @@ def test_every_form_steps_the_same_tidied_or_not():
 @pytest.mark.parametrize("timing", [0, 1, 2])
 def test_random_streams_run_the_same_tidied_or_not(timing):
     rng = random.Random(0x7D2 + timing)
+
+    def switch(cpu, on):
+        cpu.tidy_handlers = on
+
+    def ends(bus, cpu, reason):
+        return (reason, state(cpu), cpu.last_halt, cpu.violations,
+                cpu.timing.totals if cpu.timing else None,
+                [bus.peek(0x809800 + k) for k in range(0, 0x800, 7)])
     for n in range(60):
-        code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
-        ends = []
-        for tidy in (True, False):
-            bus, sched, cpu = stream_machine(code, n, timing, "python")
-            cpu.tidy_handlers = tidy
-            reason = cpu.run(600)
-            ends.append((reason, state(cpu), cpu.last_halt, cpu.violations,
-                         cpu.timing.totals if cpu.timing else None,
-                         [bus.peek(0x809800 + k) for k in range(0, 0x800, 7)]))
-        assert ends[0] == ends[1], n
+        tidied, plain = stream_both_ways(rng, n, timing, switch, 600, ends)
+        assert tidied == plain, n

@@ -201,22 +201,22 @@ def test_self_modified_instruction_runs_as_written(timing, waits):
 @pytest.mark.parametrize("timing", [0, 1, 2])
 def test_random_streams_same_with_and_without_superblocks(timing):
     """The lockstep tests' random instruction streams (every form), looped, run whole."""
-    from tests.emulator.test_ccore_lockstep import CODE, pick_word, stream_machine
+    from tests.emulator.test_ccore_lockstep import stream_both_ways
     rng = random.Random(timing + 31)
     ran = 0
+
+    def switch(cpu, on):
+        cpu.superblocks = on
+        cpu.enable_budget_log()
+
+    def ends(bus, cpu, reason):
+        nonlocal ran
+        ran += cpu.block_instructions         # (0 with superblocks off)
+        return (reason, _state(cpu), _profile_items(cpu), cpu.take_log(),
+                [bus.peek(RAM0_START + k) for k in range(0, 0x800, 7)])
     for n in range(6):
-        code = [pick_word(rng) for _ in range(40)] + [0x60000000 | CODE]     # ... BR CODE
-        ends = []
-        for on in (True, False):
-            bus, sched, cpu = stream_machine(code, n, timing, "python")
-            cpu.superblocks = on
-            cpu.enable_budget_log()
-            reason = cpu.run(1500)
-            ends.append((reason, _state(cpu), _profile_items(cpu), cpu.take_log(),
-                         [bus.peek(RAM0_START + k) for k in range(0, 0x800, 7)]))
-            if on:
-                ran += cpu.block_instructions
-        assert ends[0] == ends[1], n
+        with_blocks, without = stream_both_ways(rng, n, timing, switch, 1500, ends)
+        assert with_blocks == without, n
     # timed from ideal memory the loop charges instructions itself: blocks are the steady
     # path's (external fetches) only
     assert ran > 0 if timing != 1 else ran == 0

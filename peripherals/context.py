@@ -5,7 +5,7 @@ A device sees the board only through its ctx:
                                    cancel(), cycles(seconds), clock_hz (= CLKIN / 2); and
                                    `sched.timebase`, the devices' integer ticks
                                    (peripherals/timebase.py: set by build_devices from the board
-                                   file, or the default rates' on first use)
+                                   file; TestContext's: the default rates' on first use)
     ctx.violation(device, what)    record a misuse by the firmware (the CPU side adds cycle and PC)
     ctx.set_line(name, level)      drive an output line, e.g. "uart1.rxrdy" (True = pin high /
                                    asserted); the board file says which line drives which INTn
@@ -22,6 +22,8 @@ from typing import Callable, Mapping
 
 from emulator.sched import Scheduler
 
+from .devices import default_timebase
+
 
 @dataclass(frozen=True)
 class Violation:
@@ -36,6 +38,9 @@ class TestContext:
     def __init__(self, clock_hz: float = 20e6,
                  analog: Callable[[int, float], float] | Mapping[int, float] | None = None):
         self.sched = Scheduler(clock_hz)
+        #: the time base of devices built by hand on this scheduler (peripherals/timebase.py
+        #: timebase_of), unless build_devices installs a board's first
+        self.sched.default_timebase = default_timebase
         self.violations: list[Violation] = []
         self.lines: dict[str, bool] = {}
         #: (cycle, line, level) for every set_line call that changed a level

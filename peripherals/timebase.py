@@ -154,13 +154,19 @@ def clkin_of(sched) -> float:
 
 def timebase_of(sched) -> TimeBase:
     """The time base the devices on `sched` share (attribute `sched.timebase`).  A board sets it
-    before building its devices (peripherals.devices.build_devices); a scheduler without one (a
-    test building devices by hand) gets `peripherals.devices.default_timebase()`: CLKIN and the
-    device configurations' default rates."""
+    before building its devices (peripherals.devices.build_devices).  On a scheduler without
+    one, devices built by hand (tests) get `sched.default_timebase(CLKIN)`, once, where the
+    scheduler has that: peripherals.context.TestContext's gives the device configurations'
+    default rates (peripherals.devices.default_timebase; this module, below every device,
+    imports none of them)."""
     tb = getattr(sched, "timebase", None)
     if tb is None:
-        from .devices import default_timebase
-        tb = default_timebase(clkin_of(sched))
+        default = getattr(sched, "default_timebase", None)
+        if default is None:
+            raise TimeBaseError("the devices' scheduler has no time base: build them with "
+                                "peripherals.devices.build_devices, or on a "
+                                "peripherals.context.TestContext")
+        tb = default(clkin_of(sched))
         sched.timebase = tb
     return tb
 

@@ -45,7 +45,10 @@ def import_cycles(packages, root: Path = ROOT) -> list[list[str]]:
             elif isinstance(node, ast.ImportFrom):
                 base = pkg.split(".")[:len(pkg.split(".")) - node.level + 1] if node.level else []
                 mod = ".".join(base + ([node.module] if node.module else []))
-                targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
+                subs = [f"{mod}.{a.name}" for a in node.names]
+                # `from package import submodule` imports the submodule; a name that is not one
+                # is the package's (its __init__)
+                targets = subs + ([mod] if not all(t in mods for t in subs) else [])
             else:
                 continue
             graph[m] |= {t for t in targets if t in mods and t != m}
@@ -86,10 +89,8 @@ def import_cycles(packages, root: Path = ROOT) -> list[list[str]]:
     return sorted(out)
 
 
-def test_the_chip_the_firmware_and_the_front_end_have_no_import_circle():
-    # (the board's and the traces' packages still have some: each package's __init__ or its
-    # device registry imports the modules that import it back)
-    assert import_cycles(["emulator", "firmware", "frontend"]) == []
+def test_no_package_has_an_import_circle():
+    assert import_cycles(LAYERS) == []
 
 
 def test_the_circle_check_sees_a_circle(tmp_path):
@@ -98,6 +99,19 @@ def test_the_circle_check_sees_a_circle(tmp_path):
     (tmp_path / "emulator" / "b.py").write_text("def f():\n    from emulator import a\n")
     (tmp_path / "emulator" / "c.py").write_text("from . import a\n")
     assert import_cycles(["emulator"], tmp_path) == [["emulator.a", "emulator.b"]]
+
+
+def test_the_circle_check_tells_a_submodule_from_a_package_name(tmp_path):
+    # `from . import d` imports the module d; `from . import VALUE` is the package's __init__
+    (tmp_path / "emulator").mkdir()
+    (tmp_path / "emulator" / "__init__.py").write_text("from .d import f\nVALUE = 1\n")
+    (tmp_path / "emulator" / "d.py").write_text("def f():\n    from . import e\n")
+    (tmp_path / "emulator" / "e.py").write_text("from . import d\n")
+    (tmp_path / "emulator" / "g.py").write_text("from . import VALUE\n")
+    assert import_cycles(["emulator"], tmp_path) == [["emulator.d", "emulator.e"]]
+    (tmp_path / "emulator" / "d.py").write_text("def f():\n    from . import g\n")
+    (tmp_path / "emulator" / "e.py").write_text("")
+    assert import_cycles(["emulator"], tmp_path) == [["emulator", "emulator.d", "emulator.g"]]
 
 
 def test_no_module_imports_a_layer_above_its_own():

@@ -116,6 +116,22 @@ def test_rates_must_be_whole_hz():
         tb.per(1_843_200, "host x16")
 
 
+
+def test_devices_by_hand_get_the_default_time_base_only_where_the_scheduler_offers_one():
+    from emulator.sched import Scheduler
+    from peripherals.baud import BaudConfig, BaudPort
+    # a TestContext's scheduler: CLKIN and the default configurations' rates (the default
+    # 2.4576 MHz oscillator: 2 osc = 4 915 200 = 2^16 x 3 x 5^2, the hosts' 16 x 9600 = 153 600
+    # divide it; CLKIN 20 MHz = 2^8 x 5^7: T = lcm = 2^16 x 3 x 5^7)
+    ctx = TestContext(10e6)
+    BaudPort("baud", ctx, 0x400050, BaudConfig())
+    assert timebase_of(ctx.sched).ticks_per_s == 2**16 * 3 * 5**7
+    # a bare scheduler has none to offer: a clear error, not a guess
+    bare = TestContext(10e6)
+    bare.sched = Scheduler(10e6)
+    with pytest.raises(TimeBaseError, match="no time base.*build_devices"):
+        BaudPort("baud", bare, 0x400050, BaudConfig())
+
 @pytest.mark.parametrize("old, new, message", [
     ("clk_hz = 2_457_600  ", "clk_hz = 2_457_600.5", r"\[devices.uart1\] key 'clk_hz': must be a whole number of Hz"),
     ("osc_hz = 2_457_600", "osc_hz = 2_457_600.25", r"\[devices.baud\] key 'osc_hz': must be a whole number of Hz"),

@@ -7,12 +7,13 @@ STAMP   := $(VENV)/.installed
 PGO     := $(VENV)/.pgo
 # make bench: emulated seconds of the default trace per real-time-factor run (empty: the whole
 # trace, the default run's length), and the run count; the Python core, the slow reference, runs
-# the whole trace once (about 45 s with and without the timing model: its first seconds are
-# quieter than the rest, so a shorter run would flatter it); the long trace's folder
+# the whole trace too (its first seconds are quieter than the rest, so a shorter run would
+# flatter it), three times like the compiled one (about 2 minutes with and without the timing
+# model: one run's figure moves 5-10 % with a virtual machine's noise); the long trace's folder
 BENCH_SECONDS ?=
 BENCH_RUNS    ?= 3
 BENCH_PY_SECONDS ?=
-BENCH_PY_RUNS ?= 1
+BENCH_PY_RUNS ?= 3
 # the static trace's emulated seconds on the Python core (the compiled one runs all 600)
 BENCH_PY_STATIC_SECONDS ?= 20
 BENCH_DIR     ?= .bench

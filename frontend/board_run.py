@@ -1029,10 +1029,12 @@ def _bench(runs_text: str, spec, image, trace, seconds, feeds, timing=True, core
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024   # Linux: KB
     from emulator.bench import host_reference_ms
     ref_ms = host_reference_ms()            # after the runs, the host's speed level then
+    # (the slowest and fastest run: how far this host's noise moved the figure)
+    spread = f", {min(factors):.2f}-{max(factors):.2f}x" if runs > 1 else ""
     print(f"firmware on {getattr(run.trace, 'path', None) or 'no trace'} ({core} core"
           f"{'' if timing else ', no timing model'}"
           f"{', compass on' if run.result.received else ''}): "
           f"{statistics.median(factors):.2f}x real time "
-          f"(median of {runs} runs of {run.result.seconds:g} emulated s; peak memory "
+          f"(median of {runs} runs{spread} of {run.result.seconds:g} emulated s; peak memory "
           f"{peak_mb:.0f} MB; host reference {ref_ms:.0f} ms, as emulator bench's)")
     return 0

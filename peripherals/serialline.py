@@ -34,12 +34,14 @@ order are identical; tests/peripherals/test_timebase.py compares the two ways.
 
 Cost per character: integer arithmetic, one planned waveform, the 8251A's two scheduler events
 (transfer, stop bit end) when it transmits, the receiver's two when it receives; the host end's
-decoding adds no scheduler event.
+decoding adds no scheduler event, and a character planned whole at the host's own cell and
+format it decodes in closed form, without sampling (HOST_CLOSED_FORM, HostEnd._closed_form).
 """
 from __future__ import annotations
 
 import re
 from bisect import bisect_left, bisect_right
+from collections import deque
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -60,6 +62,14 @@ HOST_OVERSAMPLING = 16
 #: the host end's receiver decodes on demand (module docstring); False: scheduler events per
 #: character, as the 8251A's receiver does (results are the same either way)
 HOST_DECODES_LAZILY = True
+#: the lazy host end decodes a character the line planned whole (SerialLine.drive_frame_at) at
+#: its own cell and format in closed form: its samples fall in the middle of its cells, so they
+#: read the planned levels, and the character is the host's once its stop-bit sample has
+#: passed; anything else (another cell or format, a break, a cut, cells planned one by one)
+#: goes back to the sampling receiver where it stands (HostEnd._closed_form).  Not a hardware
+#: fact: the same characters with less work (off: the receiver samples each one;
+#: tests/peripherals/test_timebase.py compares the lazy and eager host ends)
+HOST_CLOSED_FORM = True
 #: a line keeps at most this many steps before it forgets those its reader has passed
 LINE_HISTORY_STEPS = 1024
 #: a receive feed file is at most this many bytes (our choice: a `time_s byte` line is about 16
@@ -195,6 +205,11 @@ class SerialLine:
         self.before_change: list[Callable[[], None]] = []
         #: earliest time a reader may still sample (its receiver sets it); None = nobody reads
         self.horizon = None
+        #: the characters planned whole since (t0, end, shape, cell, stop), for a reader that
+        #: decodes them in closed form (HostEnd's lazy receiver: HOST_CLOSED_FORM), kept while
+        #: their steps are on the line as planned; None: not kept (or no longer: a break, or
+        #: cells planned one by one)
+        self.frames: deque | None = None
 
     # -- reading (ticks) --------------------------------------------------------------------
     def level_at(self, t) -> int:
@@ -236,6 +251,15 @@ class SerialLine:
     def drive_at(self, t0, cells: Iterable[tuple[int, object]]):
         """From t0 on the line shows `cells` one after another, then mark; anything planned from t0
         on is replaced.  Returns the end time of the last cell."""
+        cells = list(cells)
+        frames = self.frames
+        if frames is not None:
+            if cells:
+                self.frames = None          # (not characters this line knows the shape of)
+            else:
+                while frames and frames[-1][1] > t0:
+                    frames.pop()            # cut short from t0 on (a transmitter reset)
+        self.appending = False
         for hook in self.before_change:
             hook()
         ts, vs = self._t, self._v
@@ -252,12 +276,26 @@ class SerialLine:
     def drive_frame_at(self, t0: int, shape: tuple, cell: int, stop: int) -> int:
         """drive_at(t0, the character whose frame_shape() is `shape`, cells of `cell` ticks, stop
         bits of `stop` ticks), without building its cell list.  Returns the end of the stop bits."""
+        frames = self.frames
+        # (a character after everything planned adds to the line: a lazy reader may stay as
+        # it is, HostEnd.catch_up)
+        self.appending = not self._t or t0 > self._t[-1]
         for hook in self.before_change:
             hook()
         ts, vs = self._t, self._v
         i = bisect_left(ts, t0)
         del ts[i:], vs[i:]
         n, changes = shape
+        end = t0 + n * cell + stop
+        if frames is not None:
+            while frames and frames[-1][1] > t0:
+                frames.pop()                # replaced from t0 on
+            if vs and vs[-1] == SPACE or self.probing:
+                # (its start bit joins the space before it; a waveform recorder takes the
+                # steps, and the line no longer forgets the characters with them)
+                self.frames = None
+            else:
+                frames.append((t0, end, shape, cell, stop))
         if not vs or vs[-1] != SPACE:               # the start bit (changes[0])
             ts.append(t0)
             vs.append(SPACE)
@@ -265,7 +303,7 @@ class SerialLine:
             ts.append(t0 + k * cell)
             vs.append(level)
         self._planned(t0)
-        return t0 + n * cell + stop
+        return end
 
     def release_at(self, t) -> None:
         """Mark from t on (a transmitter reset mid-character cuts it short here)."""
@@ -273,12 +311,15 @@ class SerialLine:
 
     def set_break_at(self, t, on: bool) -> None:
         """Force the line to space from t on (on=True) or stop forcing it (on=False)."""
+        self.appending = False
         for hook in self.before_change:
             hook()
         bt, bv = self._bt, self._bv
         i = bisect_left(bt, t)
         del bt[i:], bv[i:]
         _step(bt, bv, t, bool(on))
+        if len(bt) > 1:
+            self.frames = None              # (a break overrides the characters)
         self._changed()
 
     def prune(self, t) -> None:
@@ -290,6 +331,9 @@ class SerialLine:
         i = bisect_right(ts, t) - 1
         if i > 0:
             del ts[:i], self._v[:i]
+        frames = self.frames
+        while frames and frames[0][1] <= t:
+            frames.popleft()
         bt = self._bt
         if len(bt) > 1:                         # (one step: nothing before it to forget)
             i = bisect_right(bt, t) - 1
@@ -298,6 +342,9 @@ class SerialLine:
 
     #: a waveform recorder (frontend/vcd.py) takes the history: no pruning meanwhile
     probing = False
+    #: while the before_change hooks run: whether the change comes after everything planned
+    #: (a whole character, drive_frame_at), so that nothing planned before changes
+    appending = False
 
     def take(self, until: int, horizon: bool = True) -> tuple[list, list, int]:
         """The data waveform's steps at or before tick `until` (or the receiver's horizon, where
@@ -513,6 +560,29 @@ class AsyncReceiver:
 # Host ends
 # --------------------------------------------------------------------------------------------
 
+_tuple_new = tuple.__new__
+
+
+def _closed_char(shape: tuple, data_bits: int, parity: str) -> tuple[int, bool, bool]:
+    """(value, framing error, parity error) a receiver of `data_bits` and `parity` reads from
+    the character frame_shape() gave as `shape`, one sample in each cell and one in the stop
+    bits (as AsyncReceiver._finish)."""
+    n, changes = shape
+    levels = []
+    level = MARK
+    k = 0
+    for cell in range(n + 1):
+        while k < len(changes) and changes[k][0] <= cell:
+            level = changes[k][1]
+            k += 1
+        levels.append(level)
+    value = 0
+    for i, level in enumerate(levels[1:1 + data_bits]):
+        value |= level << i
+    pe = parity != "none" and levels[1 + data_bits] != parity_bit(value, data_bits, parity)
+    return value, levels[-1] == SPACE, pe
+
+
 class HostByte(NamedTuple):
     """One character decoded by the host: `time_s` is the end of its stop bit as the host sees it
     (a named tuple: one is made per character)."""
@@ -639,8 +709,23 @@ class HostEnd:
         self._receiver.enable(sched.now * tb.ticks_per_cycle)
         self._half_cell = tb.per(2 * baud, f"host baud {baud} x 2")
         self._ticks_per_s = tb.ticks_per_s
+        self._tpc = tb.ticks_per_cycle
+        #: closed form (HOST_CLOSED_FORM): the stop-bit sample of the last character decoded so
+        #: while the receiver is left waiting, None while it samples
+        self._owned = None
+        self._closed = self.lazy and HOST_CLOSED_FORM
+        # (its numbers, from the receiver's clock and format, which stay as configured above:
+        # the clock period p, the cells before the stop bits, a character's cell 16 p, the
+        # shortest stop bits 9 p, the stop-bit sample's distance from the start bit's edge)
+        rx = self._receiver
+        cells = 1 + s.data_bits + (s.parity != "none")
+        self._cf = (clock, cells, 16 * clock, 9 * clock, 8 * clock + 16 * clock * cells)
+        #: a character's shape -> (value, framing error, parity error) at the host's format
+        self._chars: dict = {}
         if self.lazy:
-            rx_line.before_change.append(self.catch_up)
+            rx_line.before_change.append(self._before_change)
+            if self._closed:
+                rx_line.frames = deque()
         self.transmitter = HostTransmitter(sched, tx_line, settings)
 
     @property
@@ -654,7 +739,83 @@ class HostEnd:
         """Run the lazy receiver up to the scheduler's present cycle (no-op when eager)."""
         q = self._queue
         if q is not self.sched:
+            if self._closed:
+                self._closed_form(self.sched.now)
             q.run_due(self.sched.now)
+
+    def _before_change(self) -> None:
+        """The line is about to change: caught up, and the receiver sampling again unless the
+        change only adds a character after everything planned (the closed form goes on)."""
+        self.catch_up()
+        if self._owned is not None and not self._receiver.line.appending:
+            self._give_back()
+
+    def _give_back(self) -> None:
+        """The receiver where the closed form leaves it: hunting from the last stop-bit sample
+        (the start bit of a character it has not decoded is found there again)."""
+        last, self._owned = self._owned, None
+        self._receiver._hunt(last)
+
+    def _closed_form(self, now: int) -> None:
+        """HOST_CLOSED_FORM: the characters the line planned whole whose stop-bit samples are
+        at or before cycle `now`, decoded as the receiver would: with the host's x16 clock of
+        period p and a character of cell 16 p, the start bit is seen at the first clock edge
+        t_det at or after its start t0 (t_det - t0 < p), and sample k at t_det + 8 p + 16 p k
+        lies 8 p .. 9 p into cell k; the stop-bit sample lies that far into the stop bits when
+        they last 9 p or more (and the next character starts after they end).  Taken over
+        where the receiver has found a start bit that such a character planned."""
+        rx = self._receiver
+        line = rx.line
+        frames = line.frames
+        if frames is None:
+            if self._owned is not None:
+                self._give_back()               # (the line no longer keeps them)
+            return
+        if not frames:
+            return
+        p, n, cell16, stop9, span = self._cf
+        o = rx._origin
+        last = self._owned
+        if last is None:
+            ev = rx._ev
+            if ev is None or ev.cancelled or not rx.enabled or rx._in_break or \
+                    rx._ev_mark is not None or rx._period != p or \
+                    rx._factor != HOST_OVERSAMPLING or len(rx._samples) != n + 1:
+                return
+            first = rx._samples[0]
+            while frames and frames[0][1] <= first:
+                frames.popleft()                # (before the one being sampled)
+            if not frames:
+                return
+            t0, _, shape, cell, stop = frames[0]
+            if cell != cell16 or shape[0] != n or stop < stop9 or \
+                    rx._next_edge(t0) + 8 * p != first:
+                return
+            self._queue.cancel(ev)
+            rx._ev = None
+            last = t0                           # (a hunt from there finds it again)
+        tpc = self._tpc
+        received = self._received
+        chars = self._chars
+        while frames:
+            t0, _, shape, cell, stop = frames[0]
+            if cell != cell16 or shape[0] != n or stop < stop9:
+                self._owned = last
+                self._give_back()
+                return
+            stop_s = o + -(-(t0 - o) // p) * p + span      # (t_det: rx._next_edge(t0))
+            if -(-stop_s // tpc) > now:
+                break                           # (its stop-bit sample is still to come)
+            got = chars.get(shape)
+            if got is None:
+                got = chars[shape] = _closed_char(shape, rx._data_bits, rx._parity)
+            # (a HostByte made as the tuple it is, without its __new__'s Python frame)
+            received.append(_tuple_new(HostByte, ((stop_s + self._half_cell) / self._ticks_per_s,
+                                                  *got)))
+            frames.popleft()
+            last = stop_s
+        self._owned = last
+        line.horizon = last
 
     def _on_char(self, ch: ReceivedChar) -> None:
         self._received.append(HostByte((ch.stop_sample + self._half_cell) / self._ticks_per_s,
@@ -667,10 +828,13 @@ class HostEnd:
         """Stop decoding and sending (the host end is unplugged)."""
         self.catch_up()
         rx = self._receiver
+        self._owned = None
         rx.disable()
         rx.line.listeners.remove(rx._line_changed)
         if self.lazy:
-            rx.line.before_change.remove(self.catch_up)
+            rx.line.before_change.remove(self._before_change)
+            if self._closed:
+                rx.line.frames = None
         self.transmitter.stop()
 
     def received_bytes(self) -> bytes:

@@ -70,6 +70,20 @@ def test_cycles_and_seconds_conversions():
     assert tb.seconds(56_888_888_320) == float(Fraction(56_888_888_320, T_PAPER)) == 1 / 960
 
 
+def _uart1_ready(spec):
+    """The board's devices by hand with UART 1 ready to send from cycle 200: BAUD N = 16, mode
+    0x4E (x16 8N1) at cycle 0, command 0x37 at 100.  Returns (ctx, devices, uart1)."""
+    ctx = TestContext(spec.clock_hz)
+    dev = devices_by_name(build_devices(spec, ctx, memories=False))
+    u = dev["uart1"]
+    dev["baud"].write(0x400050, 16)
+    u.write(0x400001, 0x4E)
+    ctx.run_until(100)
+    u.write(0x400001, 0x37)
+    ctx.run_until(200)
+    return ctx, dev, u
+
+
 def test_one_character_at_33_333333_mhz_by_hand():
     """CLKIN 33.333333 MHz (--clock, rounded to 33 333 333 Hz), 2.4576 MHz oscillator, BAUD N = 16,
     mode 0x4E (x16 8N1).  TxC period 16 / 2 457 600 s = 16 x 22 222 222 = 355 555 552 ticks; one
@@ -84,17 +98,10 @@ def test_one_character_at_33_333333_mhz_by_hand():
     later, at the same 57 599 999 424 ticks = 162 x 355 555 552 = 0.0010546875 s exactly."""
     spec = board_spec(None, 33.333333)
     assert spec.clkin_hz == 33_333_333          # rounded to the nearest Hz, not 33333333.000000004
-    ctx = TestContext(spec.clock_hz)
-    dev = devices_by_name(build_devices(spec, ctx, memories=False))
+    ctx, dev, u = _uart1_ready(spec)
     tb = timebase_of(ctx.sched)
     assert (tb.ticks_per_s, tb.ticks_per_cycle) == (T_PAPER, TPC_PAPER)
-    u = dev["uart1"]
-    dev["baud"].write(0x400050, 16)
     assert dev["baud"].period_ticks == 355_555_552
-    u.write(0x400001, 0x4E)
-    ctx.run_until(100)
-    u.write(0x400001, 0x37)
-    ctx.run_until(200)
     u.write(0x400000, 0xA5)
     ctx.run_until(20000)
     assert ctx.line_changes("uart1.txrdy")[-2:] == [(200, False), (218, True)]
@@ -103,6 +110,23 @@ def test_one_character_at_33_333333_mhz_by_hand():
     assert (hb.value, hb.framing_error, hb.parity_error) == (0xA5, False, False)
     assert hb.time_s == 0.0010546875
 
+
+
+@pytest.mark.parametrize("lazy, closed", [(False, False), (True, False), (True, True)])
+def test_the_host_has_a_character_from_its_stop_bit_sample_on(lazy, closed, monkeypatch):
+    """The character above, read at the cycle its host stop-bit sample falls in and the one
+    before, by each kind of host end.  The host's 16x clock is the TxC (355 555 552 ticks), so
+    the start bit at 711 111 104 ticks is seen at once; the first sample 8 clocks later, at
+    3 555 555 520; the stop-bit sample 9 x 16 clocks after that, at 54 755 555 008 ticks, in cycle
+    ceil(54 755 555 008 / 3 276 800) = ceil(16 710.07) = 16 711."""
+    monkeypatch.setattr(serialline, "HOST_DECODES_LAZILY", lazy)
+    monkeypatch.setattr(serialline, "HOST_CLOSED_FORM", closed)
+    ctx, _, u = _uart1_ready(board_spec(None, 33.333333))
+    u.write(0x400000, 0xA5)
+    ctx.run_until(16_710)
+    assert u.host.received == []
+    ctx.run_until(16_711)
+    assert [(b.value, b.time_s) for b in u.host.received] == [(0xA5, 0.0010546875)]
 
 def test_rates_must_be_whole_hz():
     assert whole_hz(2_457_600.0, "osc") == 2_457_600
@@ -169,22 +193,32 @@ def test_a_run_beyond_2_62_ticks_is_refused():
 MODES = (0x4E, 0x4F, 0x4D, 0x7A, 0xDA, 0xBE, 0x7E, 0x42)
 
 
-def _scenario(seed: int):
+def _scenario(seed: int, matched: bool = False):
     """Random firmware-like traffic on both UARTs of the paper's board: BAUD changes (wrong bauds
     give garbage and framing errors at the host), modes, commands with SBRK and IR (a reset cuts a
-    character short), data back to back, bytes fed by the hosts, reads of `received` mid-run."""
+    character short), data back to back, bytes fed by the hosts, reads of `received` mid-run.
+    matched: mostly the hosts' own baud and format (divisor 16, 8N1 x16: the characters the host
+    end decodes in closed form), the other settings, resets and breaks now and then."""
     r = random.Random(seed)
     acts, c = [], 0
+    bauds = [16] * 12 + [8, 32] if matched else [16, 16, 8, 32, 4, 0, 12]
+    modes = (0x4E,) * 12 + MODES if matched else MODES
+    cmds = [0x37] * 12 + [0x15, 0x3F, 0x40, 0x27] if matched else [0x37, 0x37, 0x15, 0x3F, 0x40,
+                                                                    0x27]
+    if matched:
+        acts += [(0, "baud", 16), (0, "mode", "uart1", 0x4E), (0, "mode", "uart2", 0x4E),
+                 (100, "cmd", "uart1", 0x37), (100, "cmd", "uart2", 0x37)]
+        c = 200
     for _ in range(300):
         c += r.choice([0, 1, 60, 70, 200, 3000, 20000, 40000])
         k = r.random()
         u = r.choice(("uart1", "uart2"))
-        if k < 0.05:
-            acts.append((c, "baud", r.choice([16, 16, 8, 32, 4, 0, 12])))
-        elif k < 0.15:
-            acts.append((c, "mode", u, r.choice(MODES)))
-        elif k < 0.25:
-            acts.append((c, "cmd", u, r.choice([0x37, 0x37, 0x15, 0x3F, 0x40, 0x27])))
+        if k < (0.01 if matched else 0.05):
+            acts.append((c, "baud", r.choice(bauds)))
+        elif k < (0.04 if matched else 0.15):
+            acts.append((c, "mode", u, r.choice(modes)))
+        elif k < (0.08 if matched else 0.25):
+            acts.append((c, "cmd", u, r.choice(cmds)))
         elif k < 0.7:
             acts.append((c, "data", u, r.randrange(256)))
         elif k < 0.8:
@@ -194,8 +228,9 @@ def _scenario(seed: int):
     return acts, c + 100_000
 
 
-def _run(seed: int, lazy: bool, monkeypatch) -> list:
+def _run(seed: int, lazy: bool, monkeypatch, closed: bool = True, matched: bool = False) -> list:
     monkeypatch.setattr(serialline, "HOST_DECODES_LAZILY", lazy)
+    monkeypatch.setattr(serialline, "HOST_CLOSED_FORM", closed)
     spec = load_board(DEFAULT_BOARD)
     ctx = TestContext(spec.clock_hz)
     dev = devices_by_name(build_devices(spec, ctx, memories=False))
@@ -204,7 +239,7 @@ def _run(seed: int, lazy: bool, monkeypatch) -> list:
     def received(u):
         return [(b.time_s, b.value, b.framing_error, b.parity_error) for b in dev[u].host.received]
 
-    acts, end = _scenario(seed)
+    acts, end = _scenario(seed, matched)
     for a in acts:
         ctx.run_until(a[0])
         if a[1] == "baud":
@@ -223,12 +258,41 @@ def _run(seed: int, lazy: bool, monkeypatch) -> list:
             [(v.cycle, v.device, v.what) for v in ctx.violations]]
 
 
-@pytest.mark.parametrize("seed", range(24))
-def test_lazy_and_eager_host_decode_the_same(seed, monkeypatch):
-    eager = _run(seed, False, monkeypatch)
-    lazy = _run(seed, True, monkeypatch)
+@pytest.mark.parametrize("seed, matched", [(k, False) for k in range(24)] +
+                         [(k, True) for k in range(16)])
+def test_lazy_and_eager_host_decode_the_same(seed, matched, monkeypatch):
+    """The eager host end (scheduler events), the lazy one sampling every character, and the
+    lazy one decoding whole characters in closed form (HOST_CLOSED_FORM) where it may: the
+    same characters, times, errors, line changes and violations."""
+    eager = _run(seed, False, monkeypatch, matched=matched)
+    sampled = _run(seed, True, monkeypatch, closed=False, matched=matched)
+    lazy = _run(seed, True, monkeypatch, matched=matched)
     assert lazy == eager
+    assert sampled == eager
     assert sum(len(x) for x in eager[1:3]) > 0          # the scenario reached the hosts
+
+
+def test_the_closed_form_takes_most_characters_and_hands_back(monkeypatch):
+    """Over the matched scenarios above the closed form decoded many characters (the HostBytes
+    it made), and handed the receiver back (another cell or format, a reset, a break) where it
+    could not."""
+    made, back = [0], [0]
+    new = serialline._tuple_new
+
+    def counted(cls, values):
+        made[0] += 1
+        return new(cls, values)
+    monkeypatch.setattr(serialline, "_tuple_new", counted)
+    give_back = serialline.HostEnd._give_back
+
+    def counted_back(self):
+        back[0] += 1
+        give_back(self)
+    monkeypatch.setattr(serialline.HostEnd, "_give_back", counted_back)
+    total = 0
+    for seed in range(16):
+        total += sum(len(x) for x in _run(seed, True, monkeypatch, matched=True)[1:3])
+    assert made[0] > total / 4 and back[0] > 10
 
 
 def test_lazy_host_puts_no_event_on_the_scheduler(monkeypatch):
@@ -237,15 +301,7 @@ def test_lazy_host_puts_no_event_on_the_scheduler(monkeypatch):
     counts = {}
     for lazy in (True, False):
         monkeypatch.setattr(serialline, "HOST_DECODES_LAZILY", lazy)
-        spec = load_board(DEFAULT_BOARD)
-        ctx = TestContext(spec.clock_hz)
-        dev = devices_by_name(build_devices(spec, ctx, memories=False))
-        u = dev["uart1"]
-        dev["baud"].write(0x400050, 16)
-        u.write(0x400001, 0x4E)
-        ctx.run_until(100)
-        u.write(0x400001, 0x37)
-        ctx.run_until(200)
+        ctx, _, u = _uart1_ready(load_board(DEFAULT_BOARD))
         n = [0]
         at = ctx.sched.at
 

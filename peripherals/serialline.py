@@ -252,6 +252,9 @@ class SerialLine:
         """From t0 on the line shows `cells` one after another, then mark; anything planned from t0
         on is replaced.  Returns the end time of the last cell."""
         cells = list(cells)
+        self.appending = False
+        for hook in self.before_change:
+            hook()
         frames = self.frames
         if frames is not None:
             if cells:
@@ -259,9 +262,6 @@ class SerialLine:
             else:
                 while frames and frames[-1][1] > t0:
                     frames.pop()            # cut short from t0 on (a transmitter reset)
-        self.appending = False
-        for hook in self.before_change:
-            hook()
         ts, vs = self._t, self._v
         i = bisect_left(ts, t0)
         del ts[i:], vs[i:]
@@ -276,9 +276,8 @@ class SerialLine:
     def drive_frame_at(self, t0: int, shape: tuple, cell: int, stop: int) -> int:
         """drive_at(t0, the character whose frame_shape() is `shape`, cells of `cell` ticks, stop
         bits of `stop` ticks), without building its cell list.  Returns the end of the stop bits."""
-        frames = self.frames
         # (a character after everything planned adds to the line: a lazy reader may stay as
-        # it is, HostEnd.catch_up)
+        # it is, HostEnd._before_change)
         self.appending = not self._t or t0 > self._t[-1]
         for hook in self.before_change:
             hook()
@@ -287,6 +286,7 @@ class SerialLine:
         del ts[i:], vs[i:]
         n, changes = shape
         end = t0 + n * cell + stop
+        frames = self.frames
         if frames is not None:
             while frames and frames[-1][1] > t0:
                 frames.pop()                # replaced from t0 on
@@ -744,11 +744,15 @@ class HostEnd:
             q.run_due(self.sched.now)
 
     def _before_change(self) -> None:
-        """The line is about to change: caught up, and the receiver sampling again unless the
-        change only adds a character after everything planned (the closed form goes on)."""
-        self.catch_up()
-        if self._owned is not None and not self._receiver.line.appending:
-            self._give_back()
+        """The line is about to change: caught up, the receiver sampling again first unless the
+        change only adds a character after everything planned (the closed form goes on), so
+        that what it samples up to now it samples on the line as it is."""
+        now = self.sched.now
+        if self._closed:
+            self._closed_form(now)
+            if self._owned is not None and not self._receiver.line.appending:
+                self._give_back()
+        self._queue.run_due(now)
 
     def _give_back(self) -> None:
         """The receiver where the closed form leaves it: hunting from the last stop-bit sample

@@ -197,22 +197,22 @@ class Ad1671:
         if self.busy:
             self.ctx.violation(self.name, messages.adc_busy())
             return
-        tol = self.lsb / 2
-        s = self.mux.sample(tol)
-        if not s.enabled:
+        v, s = self.mux.sample_volts(self.lsb / 2)
+        if s is None:
+            pass                                # (a good sample: the common case)
+        elif not s.enabled:
             self.ctx.violation(self.name, messages.adc_mux_off())
         elif not s.connected:
             self.ctx.violation(self.name, messages.adc_not_connected(s.input_no))
         elif not s.settled:
             self.ctx.violation(self.name, messages.adc_not_settled(
                 s.since_switch_s, s.input_no, s.error_v, s.needed_s))
-        v = s.volts
         if isinstance(v, float) and v - v == 0.0:                # finite: the scalar path
             word, otr = _scalar_code(v, *self._scalar)
         else:
             word, otr = volts_to_code(v, self.config.range_name, self.config.coding)
         self._pending = (word, otr)
-        self.log.append((self.sched.now, s.input_no, s.volts, word, otr))
+        self.log.append((self.sched.now, self.mux.input_no, v, word, otr))
         self.busy = True
         self.dav = False
         self._set_dav_line()

@@ -90,14 +90,18 @@ class Adg506:
         self._t_switch = 0.0          # seconds: when the last switching started
         self._v_hold = 0.0            # output voltage at that moment
         self._step_v = 0.0            # size of the step the RC is settling (for needed_s)
+        self._taus: dict[int, float] = {}   # input -> its RC time constant (_tau)
 
     def _now(self, now: int | None = None) -> float:
         return (self.sched.now if now is None else now) / self.sched.clock_hz
 
     def _tau(self, n: int) -> float:
-        src = self.config.inputs.get(n)
-        r_src = src.r_source_ohm if src is not None else 0.0
-        return (r_src + self.config.r_on_ohm) * self.config.c_load_f
+        tau = self._taus.get(n)
+        if tau is None:                         # (the configuration's, worked out once)
+            src = self.config.inputs.get(n)
+            r_src = src.r_source_ohm if src is not None else 0.0
+            tau = self._taus[n] = (r_src + self.config.r_on_ohm) * self.config.c_load_f
+        return tau
 
     # -- bus side -------------------------------------------------------------------------------
     def read(self, addr: int) -> int:
@@ -153,8 +157,23 @@ class Adg506:
 
     def sample(self, tolerance_v: float) -> MuxSample:
         """The output at the converter's sampling instant and whether it has settled."""
-        n = self.input_no
         v, v_in = self._output()
+        return self._sample_of(v, v_in, tolerance_v)
+
+    def sample_volts(self, tolerance_v: float) -> tuple[float, MuxSample | None]:
+        """The converter's hot path: (the output at its sampling instant, None) when the sample
+        is good - the switch on, an input connected, settled within the tolerance - else (the
+        output, sample()'s MuxSample, to say what is wrong); the input read once either way."""
+        v, v_in = self._output()
+        if v_in is not None and abs(v - v_in) <= tolerance_v and \
+                self.input_no in self.config.inputs:
+            return v, None                      # (v_in is read only with the switch on)
+        return v, self._sample_of(v, v_in, tolerance_v)
+
+    def _sample_of(self, v: float, v_in: float | None, tolerance_v: float) -> MuxSample:
+        """sample() from the output `v` and the input voltage `v_in` _output() read (None: it
+        read none)."""
+        n = self.input_no
         if not self.enabled:
             target = v
         else:

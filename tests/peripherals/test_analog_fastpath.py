@@ -110,3 +110,35 @@ def test_sample_reads_the_input_once():
     del calls[:]
     s = mux.sample(HALF)
     assert calls == [0] and s.settled and s.volts == pytest.approx(1.0)
+
+
+def test_sample_volts_says_what_sample_says():
+    """The converter's hot path (Adg506.sample_volts) against sample() at the same instant:
+    no MuxSample for a good one (switch on, input connected, settled: the same volts), else
+    sample()'s own.  tau = 450 ohm x 50 pF = 22.5 ns: 2 us after switching is 89 tau."""
+    calls = []
+
+    def analog(n, t):
+        calls.append(n)
+        return {0: 1.0, 1: -0.0, 5: 0.3}.get(n, 0.0)
+    ctx, mux = _mux(analog)
+    seen = []
+    for write, wait in ((None, 0.0), (0x10, 100e-9), (None, 2e-6), (0x11, 320e-9), (0x15, 2e-6),
+                        (0x05, 1e-6)):
+        if write is not None:
+            mux.write(0x400060, write)
+        ctx.run_for(wait)
+        del calls[:]
+        v, s = mux.sample_volts(HALF)
+        reads = len(calls)
+        full = mux.sample(HALF)
+        good = full.enabled and full.connected and full.settled
+        assert v == full.volts and s == (None if good else full)
+        assert reads == (1 if good else len(calls) - reads)     # the input read once either way
+        seen.append((good, full.enabled, full.connected, full.settled))
+    # off (an open switch holds its output: "settled" on itself); in its 300 ns transition;
+    # settled on input 0; on input 1 20 ns after its transition (under a tau: 1 V to 0 V,
+    # not within 1/2 LSB); on input 5 (not wired); switched off again
+    assert seen == [(False, False, True, True), (False, True, True, False),
+                    (True, True, True, True), (False, True, True, False),
+                    (False, True, False, True), (False, False, False, True)]

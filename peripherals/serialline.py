@@ -710,14 +710,13 @@ class HostEnd:
         self._half_cell = tb.per(2 * baud, f"host baud {baud} x 2")
         self._ticks_per_s = tb.ticks_per_s
         self._tpc = tb.ticks_per_cycle
-        #: closed form (HOST_CLOSED_FORM): the stop-bit sample of the last character decoded so
-        #: while the receiver is left waiting, None while it samples
+        #: closed form (HOST_CLOSED_FORM): the stop-bit sample of the last character it decoded
+        #: while the receiver is left waiting, None while the receiver samples
         self._owned = None
         self._closed = self.lazy and HOST_CLOSED_FORM
         # (its numbers, from the receiver's clock and format, which stay as configured above:
         # the clock period p, the cells before the stop bits, a character's cell 16 p, the
         # shortest stop bits 9 p, the stop-bit sample's distance from the start bit's edge)
-        rx = self._receiver
         cells = 1 + s.data_bits + (s.parity != "none")
         self._cf = (clock, cells, 16 * clock, 9 * clock, 8 * clock + 16 * clock * cells)
         #: a character's shape -> (value, framing error, parity error) at the host's format

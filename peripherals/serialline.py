@@ -172,6 +172,20 @@ def frame_shape(value: int, data_bits: int, parity: str) -> tuple[int, tuple[tup
 _DATA_VALUES: dict[tuple, int] = {}
 
 
+def _levels_char(levels, data_bits: int, parity: str) -> tuple[int, bool]:
+    """(value, parity error) of a character read as `levels`: one level a cell, start bit
+    first, then the data (LSB first), the parity bit, the stop bit."""
+    data = tuple(levels[1:1 + data_bits])
+    value = _DATA_VALUES.get(data)
+    if value is None:
+        value = 0
+        for i, level in enumerate(data):
+            value |= level << i             # (the first data bit is the LSB; MARK is a 1)
+        _DATA_VALUES[data] = value
+    pe = parity != "none" and levels[1 + data_bits] != parity_bit(value, data_bits, parity)
+    return value, pe
+
+
 def _step(ts: list, vs: list, t, level) -> None:
     """Append a step to a step function whose last step is at or before t."""
     if ts and ts[-1] == t:
@@ -534,16 +548,7 @@ class AsyncReceiver:
         samples = self._samples
         levels = self.line.levels_at(samples)
         bits, parity = self._frame
-        data = tuple(levels[1:1 + bits])
-        value = _DATA_VALUES.get(data)
-        if value is None:
-            value = 0
-            for i, level in enumerate(data):
-                value |= level << i         # (the first data bit is the LSB; MARK is a 1)
-            _DATA_VALUES[data] = value
-        pe = False
-        if parity != "none":
-            pe = levels[1 + bits] != parity_bit(value, bits, parity)
+        value, pe = _levels_char(levels, bits, parity)
         stop = samples[-1]
         all_space = not any(levels)
         char = ReceivedChar(value, pe, levels[-1] == SPACE, stop, all_space)
@@ -576,10 +581,7 @@ def _closed_char(shape: tuple, data_bits: int, parity: str) -> tuple[int, bool, 
             level = changes[k][1]
             k += 1
         levels.append(level)
-    value = 0
-    for i, level in enumerate(levels[1:1 + data_bits]):
-        value |= level << i
-    pe = parity != "none" and levels[1 + data_bits] != parity_bit(value, data_bits, parity)
+    value, pe = _levels_char(levels, data_bits, parity)
     return value, levels[-1] == SPACE, pe
 
 

@@ -272,7 +272,7 @@ def test_lazy_and_eager_host_decode_the_same(seed, matched, monkeypatch):
     assert sum(len(x) for x in eager[1:3]) > 0          # the scenario reached the hosts
 
 
-def test_the_closed_form_takes_most_characters_and_hands_back(monkeypatch):
+def test_the_closed_form_takes_many_characters_and_hands_back(monkeypatch):
     """Over the matched scenarios above the closed form decoded many characters (the HostBytes
     it made), and handed the receiver back (another cell or format, a reset, a break) where it
     could not."""

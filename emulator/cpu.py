@@ -176,6 +176,13 @@ QUIET_INTERRUPT_LINES = True
 #: loop).  Not a hardware fact: the same placement with less work (the instance's
 #: place_fetch_only; off: _place; tests/emulator/test_superblocks.py runs programs both ways)
 PLACE_FETCH_ONLY = True
+#: the instruction after an external data read placed by the timed loop's steady path (a device
+#: or an EPROM constant: the bus is taken by the read when it would fetch) is placed by the loop
+#: with TimingModel._place's arithmetic for that case (emulator/loops.py after_read_check), not
+#: by place_fetch or _place.  Not a hardware fact: the same placement with less work (the
+#: instance's after_read; off: the model; tests/emulator/test_superblocks.py runs programs both
+#: ways)
+AFTER_READ = True
 #: timed handlers read and write whole pages of plain internal RAM themselves and record the
 #: access for the timing model as CPU._rd_t/_wr_t would (_inline_timed).  Not a hardware fact:
 #: the same accesses without the call (the instance's inline_ram; off: _rd_t/_wr_t;
@@ -399,6 +406,10 @@ class CPU:
         self.quiet_wreg = QUIET_REGISTER_WRITES
         self.quiet_lines = QUIET_INTERRUPT_LINES
         self.place_fetch_only = PLACE_FETCH_ONLY
+        self.after_read = AFTER_READ
+        #: instructions the timed loop placed after an external read (AFTER_READ; a count for
+        #: tests and profiles)
+        self.after_read_placed = 0
         self._inline_ram = INLINE_TIMED_RAM
         self.resume_after_attention = RESUME_AFTER_ATTENTION
         self.events_in_loop = EVENTS_IN_LOOP

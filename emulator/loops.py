@@ -499,6 +499,70 @@ def untaken(call: str) -> str:
 
 
 @_piece
+def after_read_check() -> str:
+    """AFTER_READ: the instruction after an external read X placed on the steady shape's free bus
+    (p_r: the read's last bus cycle; X's D at p_r - 1 - r, R after it, E at p_r + 1, its end
+    the model's _ee), its handler run.  Its fetch (w >= 1 wait states) finds the bus taken by
+    the read from D on, so _place puts it at p_r + 1 .. p_r + 1 + w; D follows at ds = p_r + w
+    + 2, R at ds + 1, E at ds + 2 (when X ended by ds + 1).  Kept (p_r) when that is so - an
+    external fetch of w >= 1 with the cache off, not flushing, no register stall, no DMA on
+    the bus, at most one data access, internal, whose slot (R or E) is free and is taken
+    here - else p_r = -1 and the model places it.  (The register stall and X's end after ds + 1
+    are guards: under the model's rules neither comes after a one-cycle X, whose windows end
+    by its end + 1 = p_r + 2.  X sets p_r only when it leaves the pipeline out of the
+    canonical shape, so that this instruction cannot take the loop's fast branch instead.)"""
+    return _fill("""
+        if x[4] >= 0 and not x[3] and len(acc) < 2 and not dma_ext and not cache.enabled:
+            wt = model._wtab[x[4]]
+            ds = p_r + wt + 2                   # D, after the fetch p_r + 1 .. p_r + 1 + wt
+            if not wt or u and ready[u] > ds or model._ee > ds + 1:
+                p_r = -1
+            elif acc:
+                a = acc[0]
+                if a[3]:
+                    p_r = -1
+                else:
+                    @slot(e="ds + 2", full="p_r = -1")
+        else:
+            p_r = -1
+        """)
+
+
+@_piece
+def after_read_place() -> str:
+    """AFTER_READ: the instruction after_read_check kept, placed as _place would: it ends at ds +
+    1 + base, its cycles beyond the base are the fetch's wait states, then memory (the wait for
+    the bus); the model counts it as one it placed (its prune counter, its totals at the
+    loop's end).  Its fetch's bus cycles and stages are the steady path's lazy state (nothing
+    is pending: the read's were told), and a one-cycle one leaves the steady shape."""
+    return _fill("""
+        acc.clear()
+        base = x[2]
+        ee = ds + 1 + base
+        lz = p_r + 1
+        ld = ds
+        lee = ee
+        @writers(at="ee + 1")
+        c = ee - cyc
+        k = c - base
+        if k > wt:
+            o_wait += wt
+            o_mem += k - wt
+        else:
+            o_wait += k
+        o_base += base
+        n_other += 1
+        o_n += 1
+        model._calls += 1
+        if model._calls >= PRUNE_EVERY:
+            model._calls = 0
+            @tell_model()
+            model._prune()
+        fast = steady = self._fast_mode = base == 1
+        """)
+
+
+@_piece
 def block_t(trace: bool) -> str:
     """A superblock (SUPERBLOCKS) or trace (TRACES) `b` with a timing model, in the steady shape:
     run it; its prefix table b[3][j] places the j instructions it ran as the steady path would
@@ -682,7 +746,11 @@ def _timed(self, limit: int) -> None:
     instruction's stages (D at ld, R at ld + 1, E at ld + 2, the end at lee) - and tells the
     model before anything else reads or changes it: the other paths, a prune, a superblock,
     the loop's end (a device the handler calls does not read the model).  An instruction
-    whose fetch only takes the bus (PLACE_FETCH_ONLY) goes to TimingModel.place_fetch."""
+    whose fetch only takes the bus (PLACE_FETCH_ONLY) goes to TimingModel.place_fetch.
+
+    AFTER_READ: the instruction after such an external read, whose fetch waits for the bus
+    the read holds, is placed here too (after_read_check) and leaves the steady shape again:
+    the firmware's device reads and EPROM constants no longer take two trips to the model."""
     @enter()
     model = self._timing
     cost = model.cost
@@ -728,6 +796,12 @@ def _timed(self, limit: int) -> None:
     fetch_only = self.place_fetch_only and use_steady
     place_fetch = model.place_fetch
     prune_mask = PRUNE_EVERY - 1
+    # AFTER_READ: pr >= 0 the last bus cycle of an external read just placed (the next
+    # instruction's fetch waits for it); o_*: the instructions placed after one, and causes
+    after_read = self.after_read and lazy
+    pr = -1
+    dma_ext = model._dma[RES_EXT]
+    o_n = o_base = o_wait = o_mem = 0
     try:
         while cyc < lim[0]:
             pnpc = -1       # -2: the entry is fetched; -3: done; >= 0: its handler ran, npc
@@ -899,6 +973,10 @@ def _timed(self, limit: int) -> None:
                             model._prune()
                     else:
                         @tell_model()
+                        p_r = pr            # (AFTER_READ: set by an external read just placed)
+                        pr = -1
+                        if p_r >= 0:
+                            @after_read_check()
                         if xr is not None:
                             # one external read (a device): _place's arithmetic for it on the
                             # free bus: the fetch as above, the read at R = ds + 1 for 1 + r
@@ -924,8 +1002,15 @@ def _timed(self, limit: int) -> None:
                             s_wait += wt + wr_
                             if not s_n & prune_mask:
                                 model._prune()
-                            fast = self._fast_mode = model.canonical()
-                            steady = model.steady_shape()
+                            # the shape left (canonical(), steady_shape()): fetching may start
+                            # at D (ds, the flush window is older), the end is ee = ds + 1 +
+                            # r + base, and the bus is taken up to r_end > ds
+                            fast = self._fast_mode = wr_ == 0 and base == 1
+                            steady = False
+                            if after_read and not fast:
+                                pr = r_end
+                        elif p_r >= 0:
+                            @after_read_place()
                         elif fetch_only and not acc and x[4] >= 0 and not cache.enabled:
                             # its fetch its only access (TimingModel.place_fetch)
                             if model._ee != cyc:
@@ -963,6 +1048,9 @@ def _timed(self, limit: int) -> None:
         model.note_fast(n_fast, c_fast, n_flush)
         if s_n:
             model.note_steady(s_n, s_base, s_branch, s_wait)
+        if o_n:
+            model.note_placed(o_n, o_base, o_wait, o_mem)
+            self.after_read_placed += o_n
 '''
 
 RPTB_END = '''

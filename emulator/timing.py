@@ -720,6 +720,15 @@ class TimingModel:
         self.instructions += instructions
         self.steady_instructions += instructions
 
+    def note_placed(self, instructions: int, base: int, wait: int, memory: int) -> None:
+        """Totals of the instructions the CPU's timed loop placed with _place's arithmetic for
+        their case (CPU._timed, AFTER_READ): counted as the model's own (`instructions`)."""
+        t = self.totals
+        t["base"] += base
+        t["wait"] += wait
+        t["memory"] += memory
+        self.instructions += instructions
+
     def interrupt(self, accesses=()):
         """Interrupt entry (vector read and PC push in `accesses`): a CALL-like flush."""
         n = self.settings.interrupt_entry_cycles

@@ -247,10 +247,10 @@ def test_snapshot_restore_with_superblocks():
 # -- the timed loop's other fast paths, each against the same loop without it -----------------
 #: the instance switches of emulator/cpu.py LAZY_STEADY (the steady path's model state kept in
 #: locals, its own inner loop), INLINE_TIMED_RAM (timed handlers access internal RAM inline) and
-#: PLACE_FETCH_ONLY (TimingModel.place_fetch) and QUIET_REGISTER_WRITES (fewer calls for
-#: attention)
+#: PLACE_FETCH_ONLY (TimingModel.place_fetch), QUIET_REGISTER_WRITES (fewer calls for
+#: attention) and AFTER_READ (the instruction after an external read placed by the loop)
 TIMED_SWITCHES = ("lazy_steady", "inline_ram", "place_fetch_only", "quiet_wreg",
-                  "model.sorted_prune", "model.ext_full_run", "traces")
+                  "model.sorted_prune", "model.ext_full_run", "traces", "after_read")
 
 
 def _switch(cpu, switch: str, on: bool) -> None:
@@ -280,8 +280,9 @@ def _ran(cpu, switch: str) -> bool:
         return cpu.timing.steady_instructions > 0
     if switch == "place_fetch_only":
         return cpu.timing.instructions > cpu.timing.steady_instructions
-    if switch == "quiet_wreg" or switch.startswith("model."):
-        return True                 # (the board test counts the calls for attention)
+    if switch == "quiet_wreg" or switch.startswith("model.") or switch == "after_read":
+        return True                 # (the board test counts the calls for attention; READS
+        #                             below and the board test count AFTER_READ's)
     if switch == "traces":
         return cpu.block_instructions > 0
     return _inlined(cpu)
@@ -317,6 +318,10 @@ def test_firmware_on_the_board_same_both_ways(switch):
         assert fetch_only[1] > 1000 and fetch_only[0] == 0
     if switch == "quiet_wreg":
         assert attention[1] < attention[0] - 1000
+    if switch == "after_read":
+        # the device reads and EPROM constants: the next instruction no longer goes to the model
+        assert on.cpu.after_read_placed > 1000 and off.cpu.after_read_placed == 0
+        assert fetch_only[1] < fetch_only[0] - 1000      # (index 1: on)
     assert s_on == s_off
     assert_same_end(on, off, 0.6, profile=_profile_items)
     assert on.cpu.timing.steady_instructions > 0.5 * on.cpu.instructions
@@ -394,6 +399,137 @@ def _untimed_board_both_ways(switch: str):
 def test_quiet_register_writes_untimed_board():
     """QUIET_REGISTER_WRITES in the untimed loop: the firmware on the board the same both ways."""
     _untimed_board_both_ways("quiet_wreg")
+
+
+
+# -- AFTER_READ: the instruction after an external read ------------------------------------------
+#: code and data in external memory with 2 wait states: external reads (direct and indirect), each
+#: followed by an instruction of one kind; PASSES times round, then IDLE
+READS = """
+        .text
+        .word start
+start:  ldi {passes}, ar1
+loop:   ldi @c1, r0             ; an external read ...
+        addi r0, r1             ; ... then registers only (placed by the loop)
+        ldi *ar3, r2
+        ldi *ar2, r4            ; an internal read (the loop)
+        ldi *ar3, r5
+        sti r5, *ar2++(1)       ; an internal write (the loop)
+        ldi @cp, ar0            ; AR0 read ...
+        ldi *ar0, r6            ; ... and used at once: a register stall (the model)
+        ldi @c1, r0
+        ldi @c2, r7             ; an external read (the model), itself followed by
+        addi 1, r7              ; registers only (the loop)
+        ldi @c1, r0
+        ldi *ar2, r1 || ldi *ar4, r3    ; two accesses (the model)
+        ldi @c1, r0
+        db ar1, loop            ; a flushing one (the model)
+        idle
+c1:     .word 5
+c2:     .word 7
+cp:     .word 0x809c10
+"""
+#: the instructions after an external read READS's loop places each pass (AFTER_READ)
+READS_PLACED = 4
+
+
+def _reads_machine(on: bool, passes: int):
+    from emulator.asm import assemble
+    from emulator.run import bare_reset, build_bare, load_into
+    res = assemble(READS.format(passes=passes - 1), "<reads>")
+    assert not res.errors, res.errors
+    sym = {k: v.value for k, v in res.image.symbols.items()}
+    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=2, core="python")
+    load_into(bus, res.image)
+    bare_reset(cpu)
+    cpu.after_read = on
+    cpu.pc = sym["start"]
+    cpu.set_reg("ar2", RAM1_START)
+    cpu.set_reg("ar3", sym["c2"])
+    cpu.set_reg("ar4", RAM1_START + 0x20)
+    cpu.enable_budget_log()
+    return cpu
+
+
+@pytest.mark.parametrize("chunk", [None, 3, 8])
+def test_after_read_same_both_ways(chunk):
+    """READS timed, whole and in runs of a few cycles (a run may end between the read and the
+    next instruction): every state, the model's state and totals the same with AFTER_READ and
+    without; whole, the loop placed READS_PLACED instructions a pass, and none without it.  In
+    runs of 3 cycles each run holds one instruction (each takes 3 or more), so the read's
+    state never reaches the next one: none placed by the loop."""
+    ends = []
+    for on in (True, False):
+        cpu = _reads_machine(on, 6)
+        states = []
+        for _ in range(2_000):
+            reason = cpu.run(chunk or 100_000)
+            states.append(_state(cpu))
+            if reason is not None:
+                break
+        ends.append((cpu, reason, states))
+    (on, r_on, s_on), (off, r_off, s_off) = ends
+    assert r_on == r_off == "idle"
+    assert s_on == s_off
+    assert _model_state(on) == _model_state(off)
+    assert on.timing.totals == off.timing.totals
+    assert on.timing.instructions == off.timing.instructions
+    assert _profile_items(on) == _profile_items(off)
+    assert off.after_read_placed == 0
+    if chunk is None:
+        assert on.after_read_placed == 6 * READS_PLACED
+    elif chunk == 3:
+        assert on.after_read_placed == 0
+    else:
+        assert on.after_read_placed > 0
+    # the registers by hand: R1 = 5 + 5 each pass ... (R1 is loaded by the parallel load: RAM1)
+    assert on.r[7] & 0xFFFFFFFF == 8 and on.r[5] & 0xFFFFFFFF == 7
+
+
+def _pairs_machine(on: bool, pairs: int):
+    """`pairs` times an external read then an instruction of registers only, straight, then
+    IDLE: code and data in external memory with 2 wait states."""
+    from emulator.asm import assemble
+    from emulator.run import bare_reset, build_bare, load_into
+    body = "        ldi @c1, r0\n        addi r0, r1\n" * pairs
+    res = assemble(f"        .text\n        .word start\nstart:  nop\n{body}        idle\n"
+                   f"c1:     .word 5\n", "<pairs>")
+    assert not res.errors, res.errors
+    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=2, core="python")
+    load_into(bus, res.image)
+    bare_reset(cpu)
+    cpu.after_read = on
+    cpu.pc = res.image.symbols["start"].value
+    return cpu
+
+
+def test_after_read_pair_cycles_by_hand():
+    """A pair more costs, by hand: the read (its fetch 1 + 2 wait states, D, the read 1 + 2 on
+    the bus, E) 5 cycles: 1 base, 4 wait; the next instruction's fetch waits for the bus until
+    the read's last cycle, then takes 1 + 2 cycles, D, R, E: 5 cycles, 1 base, 2 wait, 2 memory
+    (SPRU031 9: one access on the external bus at a time).  So 10 cycles, where two steady
+    instructions take 6; with AFTER_READ (the loop places the second) and without (the model).
+    Stepped (the model alone, _step) the same pair reads the same."""
+    for on in (True, False):
+        per = []
+        for pairs in (3, 4):
+            cpu = _pairs_machine(on, pairs)
+            assert cpu.run(100_000) == "idle"
+            per.append((cpu.cycles, dict(cpu.timing.totals), cpu.after_read_placed))
+        (c3, t3, n3), (c4, t4, n4) = per
+        assert c4 - c3 == 10
+        assert {k: t4[k] - t3[k] for k in t4 if t4[k] != t3[k]} == \
+            {"base": 2, "wait": 6, "memory": 2}
+        assert (n3, n4) == ((3, 4) if on else (0, 0))
+    cpu = _pairs_machine(True, 3)
+    for _ in range(3):
+        cpu.step()                      # NOP and the first pair: the pipeline as in a run
+    pair = []
+    for _ in range(2):
+        before = cpu.cycles
+        cpu.step()
+        pair.append((cpu.cycles - before, cpu.last_causes))
+    assert pair == [(5, {"base": 1, "wait": 4}), (5, {"base": 1, "wait": 2, "memory": 2})]
 
 
 # -- traces (TRACES): guarded exits and self-modifying code ------------------------------------

@@ -53,8 +53,8 @@ from . import fpu, isa
 from . import loops as _loops
 from .bus import (ADDRESS_MASK, PAGE_BITS, PAGE_MASK, NUM_PAGES, PERIPH_START, RAM1_END,
                   WORD_MASK, Bus, BusError, CodeCache)
-from .timing import (BLOCK_OF_PAGE, EXT_READ_CYCLES, FETCH, FLUSH_REFILL, READ, RES_EXT,
-                     RES_RAM0, RES_RAM1, WRITE, base_split,
+from .timing import (BLOCK_OF_PAGE, EXT_READ_CYCLES, EXT_WRITE_CYCLES, FETCH, FLUSH_REFILL,
+                     READ, RES_EXT, RES_RAM0, RES_RAM1, WRITE, base_split,
                      INTERRUPT_ENTRY_CYCLES, MASKS_WITH, PRUNE_EVERY)
 from .isa import (INDIRECT_MODES, REG_BK, REG_DP, REG_IE, REG_IF, REG_IOF, REG_IR0, REG_IR1,
                   REG_NUM, REG_RC, REG_RE, REG_RS, REG_SP, REG_ST, ST_C, ST_CC, ST_CE,  # noqa: F401

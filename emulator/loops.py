@@ -500,12 +500,13 @@ def untaken(call: str) -> str:
 
 @_piece
 def after_read_check() -> str:
-    """AFTER_READ: the instruction after an external read X placed on the steady shape's free bus
-    (p_r: the read's last bus cycle; X's D at p_r - 1 - r, R after it, E at p_r + 1, its end
-    the model's _ee), its handler run.  Its fetch (w >= 1 wait states) finds the bus taken by
-    the read from D on, so _place puts it at p_r + 1 .. p_r + 1 + w; D follows at ds = p_r + w
-    + 2, R at ds + 1, E at ds + 2 (when X ended by ds + 1).  Kept (p_r) when that is so - an
-    external fetch of w >= 1 with the cache off, not flushing, no register stall, no DMA on
+    """AFTER_READ: the instruction after an external read X (or write, after_write) placed on the
+    steady shape's free bus (p_r: the access's last bus cycle; X's D at ds_X, the bus free
+    there for pg cycles - 1 before a read, 2 before a write - then taken up to p_r; X's end
+    the model's _ee), its handler run.  Its fetch of 1 + w cycles (w >= pg wait states) does
+    not fit before the access, so _place puts it at p_r + 1 .. p_r + 1 + w; D follows at ds =
+    p_r + w + 2, R at ds + 1, E at ds + 2 (when X ended by ds + 1).  Kept (p_r) when that is
+    so - an external fetch of w >= pg with the cache off, not flushing, no register stall, no DMA on
     the bus, at most one data access, internal, whose slot (R or E) is free and is taken
     here - else p_r = -1 and the model places it.  (The register stall and X's end after ds + 1
     are guards: under the model's rules neither comes after a one-cycle X, whose windows end
@@ -515,7 +516,7 @@ def after_read_check() -> str:
         if x[4] >= 0 and not x[3] and len(acc) < 2 and not dma_ext and not cache.enabled:
             wt = model._wtab[x[4]]
             ds = p_r + wt + 2                   # D, after the fetch p_r + 1 .. p_r + 1 + wt
-            if not wt or u and ready[u] > ds or model._ee > ds + 1:
+            if wt < pg or u and ready[u] > ds or model._ee > ds + 1:
                 p_r = -1
             elif acc:
                 a = acc[0]
@@ -525,6 +526,55 @@ def after_read_check() -> str:
                     @slot(e="ds + 2", full="p_r = -1")
         else:
             p_r = -1
+        """)
+
+
+@_piece
+def after_write() -> str:
+    """AFTER_READ: an external write W (xw) of a non-flushing instruction in the steady shape, as
+    _place places it on the free bus: the fetch as the steady path's (cyc - 2 .. ds - 1), E at
+    es = ds + 2, the write on the bus from es for EXT_WRITE_CYCLES + d cycles (d its wait
+    states; one right after a read, which takes longer, is left to the model: not in this
+    shape, where the bus is free from cyc - 2), the end the later of E's and the write's (its last cycle the next instruction's
+    when posted_write_tail); its cycles beyond the base are wait states up to w + d, then
+    memory.  Counted as the model's own (after_read_place).  The next instruction's fetch
+    finds the two cycles ds, ds + 1 free before the write (pg = 2): after_read_check."""
+    return _fill("""
+        acc.clear()
+        wd = model._wtab[xw[2]]
+        es = ds + 2
+        for k in range(cyc - 2, ds):
+            ext[k] = 1
+        hw = es + EXT_WRITE_CYCLES + wd - 1
+        for k in range(es, hw + 1):
+            ext[k] = 1
+        model._ext_hw = hw
+        base = x[2]
+        ee = es + base - 1
+        k = hw + 1 - tail               # the write's end
+        if k > ee:
+            ee = k
+        @stages(d="ds", e="es", ee="ee", hw=False)
+        @writers(at="ee + 1")
+        c = ee - cyc
+        k = c - base
+        if k > wt + wd:
+            o_wait += wt + wd
+            o_mem += k - wt - wd
+        else:
+            o_wait += k
+        o_base += base
+        n_other += 1
+        o_n += 1
+        model._calls += 1
+        if model._calls >= PRUNE_EVERY:
+            model._calls = 0
+            model._prune()
+        fast = self._fast_mode = ds == ee - 2
+        steady = False
+        if not fast:
+            pr = hw
+            pg = 2
         """)
 
 
@@ -799,7 +849,8 @@ def _timed(self, limit: int) -> None:
     # AFTER_READ: pr >= 0 the last bus cycle of an external read just placed (the next
     # instruction's fetch waits for it); o_*: the instructions placed after one, and causes
     after_read = self.after_read and lazy
-    pr = -1
+    pr = pg = -1
+    tail = 2 if model.settings.posted_write_tail else 1
     dma_ext = model._dma[RES_EXT]
     o_n = o_base = o_wait = o_mem = 0
     try:
@@ -927,7 +978,7 @@ def _timed(self, limit: int) -> None:
                     # the steady path (the docstring); the fetch is not in acc (the order of
                     # the accesses given to cost() does not matter but for the data among
                     # themselves)
-                    xr = None
+                    xr = xw = None
                     if steady and x[4] >= 0 and len(acc) < 2 and not cache.enabled:
                         wt = model._wtab[x[4]]
                         ds = cyc + wt - 1                       # D starts (fs + w + 1)
@@ -938,8 +989,12 @@ def _timed(self, limit: int) -> None:
                             a = acc[0]
                             if a[3]:
                                 es = 0
-                                if a[1] == READ and not x[3] and a[2] < len(model._wtab):
-                                    xr = a          # an external read: placed below
+                                if not x[3] and a[2] < len(model._wtab):
+                                    if a[1] == READ:
+                                        xr = a      # an external read: placed below
+                                    elif after_read and \
+                                            model._last_ext_read_end != ds + 1:
+                                        xw = a      # an external write (AFTER_READ): below
                             else:
                                 @slot(e="es", full="es = 0")
                     else:
@@ -973,7 +1028,7 @@ def _timed(self, limit: int) -> None:
                             model._prune()
                     else:
                         @tell_model()
-                        p_r = pr            # (AFTER_READ: set by an external read just placed)
+                        p_r = pr            # (AFTER_READ: an external access just placed)
                         pr = -1
                         if p_r >= 0:
                             @after_read_check()
@@ -1009,6 +1064,9 @@ def _timed(self, limit: int) -> None:
                             steady = False
                             if after_read and not fast:
                                 pr = r_end
+                                pg = 1
+                        elif xw is not None:
+                            @after_write()
                         elif p_r >= 0:
                             @after_read_place()
                         elif fetch_only and not acc and x[4] >= 0 and not cache.enabled:

@@ -422,15 +422,27 @@ loop:   ldi @c1, r0             ; an external read ...
         addi 1, r7              ; registers only (the loop)
         ldi @c1, r0
         ldi *ar2, r1 || ldi *ar4, r3    ; two accesses (the model)
+        sti r0, @c3             ; an external write (the loop) ...
+        addi 2, r7              ; ... then registers only (the loop)
+        sti r7, @c3             ; (the loop)
+        ldi *ar2, r4            ; an internal read (the loop)
+        sti r1, @c3             ; (the loop)
+        sti r2, @c3             ; a write after a write (the model)
+        ldi @c1, r0             ; (the model: the bus is busy)
+        sti r0, @c3             ; a write right after a read (the model)
         ldi @c1, r0
         db ar1, loop            ; a flushing one (the model)
         idle
 c1:     .word 5
 c2:     .word 7
 cp:     .word 0x809c10
+c3:     .word 0
 """
-#: the instructions after an external read READS's loop places each pass (AFTER_READ)
-READS_PLACED = 4
+#: what READS's loop places each pass with AFTER_READ: four instructions after a read (ADDI,
+#: LDI, STI, ADDI), three writes and the two after them
+READS_PLACED = 9
+#: of those, the writes (placed alone, without the instruction before or after them)
+READS_WRITES = 3
 
 
 def _reads_machine(on: bool, passes: int):
@@ -456,8 +468,8 @@ def test_after_read_same_both_ways(chunk):
     """READS timed, whole and in runs of a few cycles (a run may end between the read and the
     next instruction): every state, the model's state and totals the same with AFTER_READ and
     without; whole, the loop placed READS_PLACED instructions a pass, and none without it.  In
-    runs of 3 cycles each run holds one instruction (each takes 3 or more), so the read's
-    state never reaches the next one: none placed by the loop."""
+    runs of 3 cycles each run holds one instruction (each takes 3 or more), so an access's
+    state never reaches the next one: the loop places the writes only."""
     ends = []
     for on in (True, False):
         cpu = _reads_machine(on, 6)
@@ -479,23 +491,31 @@ def test_after_read_same_both_ways(chunk):
     if chunk is None:
         assert on.after_read_placed == 6 * READS_PLACED
     elif chunk == 3:
-        assert on.after_read_placed == 0
+        assert on.after_read_placed == 6 * READS_WRITES
     else:
         assert on.after_read_placed > 0
-    # the registers by hand: R1 = 5 + 5 each pass ... (R1 is loaded by the parallel load: RAM1)
-    assert on.r[7] & 0xFFFFFFFF == 8 and on.r[5] & 0xFFFFFFFF == 7
+    # by hand: R7 = C2 + 1 + 2 and R5 = C2 each pass; C3 the last store, R0 = C1
+    assert on.r[7] & 0xFFFFFFFF == 10 and on.r[5] & 0xFFFFFFFF == 7
+    assert on.bus.peek(_reads_c3()) == 5
 
 
-def _pairs_machine(on: bool, pairs: int):
-    """`pairs` times an external read then an instruction of registers only, straight, then
-    IDLE: code and data in external memory with 2 wait states."""
+def _reads_c3() -> int:
+    """C3's address in READS."""
+    from emulator.asm import assemble
+    res = assemble(READS.format(passes=0), "<reads>")
+    return res.image.symbols["c3"].value
+
+
+def _pairs_machine(on: bool, pairs: int, access: str = "ldi @c1, r0", waits: int = 2):
+    """`pairs` times an external read (or write: `access`) then an instruction of registers
+    only, straight, then IDLE: code and data in external memory with `waits` wait states."""
     from emulator.asm import assemble
     from emulator.run import bare_reset, build_bare, load_into
-    body = "        ldi @c1, r0\n        addi r0, r1\n" * pairs
+    body = f"        {access}\n        addi r0, r1\n" * pairs
     res = assemble(f"        .text\n        .word start\nstart:  nop\n{body}        idle\n"
                    f"c1:     .word 5\n", "<pairs>")
     assert not res.errors, res.errors
-    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=2, core="python")
+    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=waits, core="python")
     load_into(bus, res.image)
     bare_reset(cpu)
     cpu.after_read = on
@@ -503,33 +523,60 @@ def _pairs_machine(on: bool, pairs: int):
     return cpu
 
 
-def test_after_read_pair_cycles_by_hand():
-    """A pair more costs, by hand: the read (its fetch 1 + 2 wait states, D, the read 1 + 2 on
-    the bus, E) 5 cycles: 1 base, 4 wait; the next instruction's fetch waits for the bus until
-    the read's last cycle, then takes 1 + 2 cycles, D, R, E: 5 cycles, 1 base, 2 wait, 2 memory
-    (SPRU031 9: one access on the external bus at a time).  So 10 cycles, where two steady
-    instructions take 6; with AFTER_READ (the loop places the second) and without (the model).
-    Stepped (the model alone, _step) the same pair reads the same."""
+#: (access, wait states, a pair's cycles in a long run and their causes, the two as stepped
+#: after the first pair, the instructions a pair more the loop places) by hand.  SPRU031 9: one
+#: access on the external bus at a time; a read holds it 1 + w cycles, a write 2 + w, the
+#: write's last cycle overlapping the next instruction (posted_write_tail).
+#: - a read, w = 2: its fetch 1 + 2, D, the read 1 + 2 (R), E: 5 cycles, 1 base, 4 wait; the
+#:   next instruction's fetch waits for the read's last cycle, then 1 + 2, D, R, E: 5 cycles, 1
+#:   base, 2 wait, 2 memory.  The pair: 10, where two steady instructions take 6;
+#: - a write, w = 2: its fetch 1 + 2, D, R, E with the write's first bus cycle, then 2 + 1 more
+#:   on the bus, the last posted: 5 cycles, 1 base, 4 wait; the next fetch (3 cycles) does not
+#:   fit the 2 free ones before the write and waits for its end, then D, R, E: 7 cycles, 1
+#:   base, 2 wait, 4 memory;
+#: - a read, w = 1: 3 cycles (1 base, 2 wait), then the next fetch after the read: 4 (1 base,
+#:   1 wait, 2 memory);
+#: - a write, w = 1: the next fetch (2 cycles) fits the 2 free ones before the write: 1 cycle;
+#:   the pipeline is not steady after it (the bus is taken on), so the next write's fetch waits
+#:   for the bus: 6 cycles (1 base, 2 wait, 3 memory), and so on.  Only the first write is
+#:   placed by the loop (then the shape is lost), and not the instruction after it.
+PAIRS = [("ldi @c1, r0", 2, 10, {"base": 2, "wait": 6, "memory": 2},
+          [(5, {"base": 1, "wait": 4}), (5, {"base": 1, "wait": 2, "memory": 2})], 1),
+         ("sti r0, @c1", 2, 12, {"base": 2, "wait": 6, "memory": 4},
+          [(5, {"base": 1, "wait": 4}), (7, {"base": 1, "wait": 2, "memory": 4})], 2),
+         ("ldi @c1, r0", 1, 7, {"base": 2, "wait": 3, "memory": 2},
+          [(3, {"base": 1, "wait": 2}), (4, {"base": 1, "wait": 1, "memory": 2})], 1),
+         ("sti r0, @c1", 1, 7, {"base": 2, "wait": 2, "memory": 3},
+          [(6, {"base": 1, "wait": 2, "memory": 3}), (1, {"base": 1})], 0)]
+
+
+@pytest.mark.parametrize("access,waits,cycles,causes,stepped,placed", PAIRS)
+def test_after_read_pair_cycles_by_hand(access, waits, cycles, causes, stepped, placed):
+    """A pair more costs the hand count, with AFTER_READ (the loop places what it may) and
+    without (the model), and the runs end alike both ways; stepped (the model alone, _step) a
+    pair after the first reads the same, one by one."""
+    runs = {}
     for on in (True, False):
         per = []
         for pairs in (3, 4):
-            cpu = _pairs_machine(on, pairs)
+            cpu = _pairs_machine(on, pairs, access, waits)
             assert cpu.run(100_000) == "idle"
             per.append((cpu.cycles, dict(cpu.timing.totals), cpu.after_read_placed))
         (c3, t3, n3), (c4, t4, n4) = per
-        assert c4 - c3 == 10
-        assert {k: t4[k] - t3[k] for k in t4 if t4[k] != t3[k]} == \
-            {"base": 2, "wait": 6, "memory": 2}
-        assert (n3, n4) == ((3, 4) if on else (0, 0))
-    cpu = _pairs_machine(True, 3)
+        assert c4 - c3 == cycles
+        assert {k: t4[k] - t3[k] for k in t4 if t4[k] != t3[k]} == causes
+        assert n4 - n3 == (placed if on else 0)
+        runs[on] = [p[:2] for p in per]
+    assert runs[True] == runs[False]
+    cpu = _pairs_machine(True, 3, access, waits)
     for _ in range(3):
-        cpu.step()                      # NOP and the first pair: the pipeline as in a run
+        cpu.step()                      # NOP and the first pair
     pair = []
     for _ in range(2):
         before = cpu.cycles
         cpu.step()
         pair.append((cpu.cycles - before, cpu.last_causes))
-    assert pair == [(5, {"base": 1, "wait": 4}), (5, {"base": 1, "wait": 2, "memory": 2})]
+    assert pair == stepped
 
 
 # -- traces (TRACES): guarded exits and self-modifying code ------------------------------------

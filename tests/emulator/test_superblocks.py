@@ -315,7 +315,8 @@ def test_firmware_on_the_board_same_both_ways(switch):
         ends.append((board, steps))
     (on, s_on), (off, s_off) = ends
     if switch == "place_fetch_only":
-        assert fetch_only[1] > 1000 and fetch_only[0] == 0
+        # (fewer since the loop places the instructions after external accesses, AFTER_READ)
+        assert fetch_only[1] > 500 and fetch_only[0] == 0
     if switch == "quiet_wreg":
         assert attention[1] < attention[0] - 1000
     if switch == "after_read":

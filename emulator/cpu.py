@@ -199,9 +199,10 @@ RESUME_AFTER_ATTENTION = True
 #: instance's events_in_loop).  Not a hardware fact: the same run without the way out and in
 #: (off: the loop ends and run() fires them; tests/emulator/test_timing_steady.py)
 EVENTS_IN_LOOP = True
-#: the untimed hot loop runs a delayed branch's slots itself (CPU._slots; the instance's
-#: slots_in_loop).  Not a hardware fact: what run() and `_step` would do, with less work (off:
-#: the loop ends and `_step` runs each slot; tests/emulator/test_timing_steady.py)
+#: the hot loops run a delayed branch's slots themselves (untimed: CPU._slots; timed: the loop's
+#: own paths, counted down, emulator/loops.py slot_countdown; the instance's slots_in_loop).
+#: Not a hardware fact: what run() and `_step` would do, with less work (off: the loop ends and
+#: `_step` runs each slot; tests/emulator/test_timing_steady.py)
 SLOTS_IN_LOOP = True
 #: each handler's source is made smaller before it is compiled (_tidy: copies and literals
 #: propagated, assignments nobody reads dropped; the instance's tidy_handlers).  Not a hardware
@@ -875,14 +876,16 @@ class CPU:
     # and inlined (`python -m emulator.loops` prints their source)
     _fast = _loops.method("_fast", globals())
 
-    def _resume(self, limit: int, cycle: int) -> int:
+    def _resume(self, limit: int, cycle: int, slots: bool = False) -> int:
         """The hot loops after a call for attention (`_lim[0] = 0`) at `cycle`: the limit to go
         on with when run()'s loop would start the same loop again at once - no halt, IDLE, delay
         slot, RPTS, observer, breakpoint or LOPOWER, no interrupt to take, no event due - else 0
         (the loop ends).  What run() would do on the way when no event is due, the INTn level
         latch of `_check_interrupts`, is done here; `limit` becomes the next event's cycle if
-        that is sooner (a device scheduled one)."""
-        if not self.resume_after_attention or self.halt_pending or self.idle or self._delay or \
+        that is sooner (a device scheduled one).  `slots`: the caller runs delay slots itself
+        (the timed loop) while the repeat mode is off, so pending ones do not end it."""
+        if not self.resume_after_attention or self.halt_pending or self.idle or \
+                self._delay and (not slots or self.r[REG_ST] & ST_RM) or \
                 self._rpts or self._observers or self.lowpower or self.breakpoints:
             return 0
         nxt = self.sched.next_cycle()
@@ -956,6 +959,18 @@ class CPU:
 
     _timed = _loops.method("_timed", globals())
     _rptb_end = _loops.method("_rptb_end", globals())
+
+    def _slot_fits(self, pc: int) -> bool:
+        """Whether the instruction at pc may run in a delay slot (`_step` reports one that may
+        not, FORBIDDEN_IN_SLOT); one found fit is remembered with its cache entry."""
+        entry = self.code.get(pc)
+        if entry is None or self._slot_ok.get(pc) is not entry:
+            d = self._slot_decoded(pc)
+            if d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
+                return False
+            if entry is not None:
+                self._slot_ok[pc] = entry
+        return True
 
     def _rpts_nops(self, limit: int) -> bool:
         """RPTS of a plain NOP (no operand), after its one fetch: each repeat costs one cycle and

@@ -31,13 +31,14 @@ import sys
 import textwrap
 
 from .bus import ADDRESS_MASK, WORD_MASK
-from .isa import REG_RC, REG_RE, REG_RS, REG_ST, ST_RM
+from .isa import REG_IF, REG_RC, REG_RE, REG_RS, REG_ST, ST_RM
 
 #: RC's sign bit: RPTB repeats while RC, decremented at the block end, is not negative
 #: (SPRU031 7.2: the block repeats RC + 1 times)
 RC_SIGN = 0x80000000
 #: the constants the templates name ($NAME), as they are written into the source
 CONSTANTS = {"REG_ST": str(REG_ST), "REG_RS": str(REG_RS), "REG_RE": str(REG_RE),
+             "REG_IF": str(REG_IF),
              "REG_RC": str(REG_RC), "ST_RM": hex(ST_RM), "ADDRESS_MASK": hex(ADDRESS_MASK),
              "WORD_MASK": hex(WORD_MASK), "RC_SIGN": hex(RC_SIGN)}
 
@@ -140,7 +141,59 @@ def resume(also: str = "") -> str:
 
 
 @_piece
-def block_end(next_known: bool = False, back: bool = False, also: str = "") -> str:
+def resume_t(inner: bool = False) -> str:
+    """`resume` in the timed loop (SLOTS_IN_LOOP): it may go on with a delayed branch's slots
+    pending (CPU._resume's `slots`, the repeat mode off, the first slot's instruction fit for
+    one); then dl, the slots the loop counts down (`slot_countdown`), is set from CPU._delay
+    when the branch that set it has just run - in the steady path's own loop (`inner`: which
+    then ends, lim0 = 0: the slots run in the outer path, which counts them) or in the outer
+    path (dnew: its count-down passes this instruction, the branch itself).  A first slot
+    whose instruction may not be in one ends the loop: `_step` reports it."""
+    return _fill("""
+        limit = lim[0] = {also}self._resume(limit, cyc, slots_here)
+        if limit and self._delay and not dl:
+            # a delayed branch has just run: its slots run here, counted down
+            if self._slot_fits(npc):
+                dl = self._delay
+                {new}
+            else:
+                limit = lim[0] = {also}0
+        re_, re1 = self._block_end()
+        """, also="lim0 = " if inner else "", new="lim0 = 0" if inner else "dnew = True")
+
+
+@_piece
+def slot_countdown() -> str:
+    """SLOTS_IN_LOOP: after an instruction of the outer path (its block end done, as `_step`
+    does before its slot count), one slot fewer (unless it is the delayed branch, dnew); after
+    the last, the branch's target (None: not taken).  Before another slot, `_step`'s test of
+    the instruction (one a slot may not hold, or the repeat mode on: the loop ends and `_step`
+    runs it) and what run() does between two slots: no interrupt is taken in them, and its
+    INTn latch (`_check_interrupts`), as CPU._slots does.  (The latch finds nothing to set in
+    the tests: a pin change that would give it a bit calls for attention, whose `resume`
+    latches, and an IF write keeps the bits of low pins, CPU._wreg.)"""
+    return _fill("""
+        if dl:
+            if dnew:
+                dnew = False
+            else:
+                dl -= 1
+                self._delay = dl
+                if not dl:
+                    if self._delay_target is not None:
+                        npc = self._delay_target
+                        self._delay_target = None
+                elif r[$REG_ST] & $ST_RM or not self._slot_fits(npc):
+                    pc = npc
+                    break
+                elif INT_PIN_MODE == "level":
+                    r[$REG_IF] |= ~self.pins & 0xF
+        """)
+
+
+@_piece
+def block_end(next_known: bool = False, back: bool = False, also: str = "",
+              timed: bool = False) -> str:
     """The block end after an instruction at pc (next PC npc): RE and RM as at the loop's start
     (re_, re1: RE and RE + 1, -5 when no block repeat is on) unless the instruction called for
     attention, when it may have written ST/RS/RE/RC: then the live registers decide, as in _step.
@@ -156,10 +209,12 @@ def block_end(next_known: bool = False, back: bool = False, also: str = "") -> s
                 @rptb_count(back={back_arg})
             if not lim[0]:
                 # a call for attention: go on here when run() would come straight back
-                @resume(also={also})
+                {resume}
         """, test="pc == re_" if next_known else "npc == re1 and pc == re_",
+                 resume=(f"@resume_t(inner={also == 'lim0'!r})" if timed else
+                         f"@resume(also={also!r})"),
                  live=LIVE_END.replace(" and npc == pc + 1", "") if next_known else LIVE_END,
-                 back="back = False" if back else "", back_arg=repr(back), also=repr(also))
+                 back="back = False" if back else "", back_arg=repr(back))
 
 
 @_piece
@@ -849,6 +904,11 @@ def _timed(self, limit: int) -> None:
     # AFTER_READ: pr >= 0 the last bus cycle of an external read just placed (the next
     # instruction's fetch waits for it); o_*: the instructions placed after one, and causes
     after_read = self.after_read and lazy
+    # SLOTS_IN_LOOP: dl the delayed branch's slots still to run here (dnew: the branch
+    # itself is the instruction being finished)
+    slots_here = self.slots_in_loop
+    dl = 0
+    dnew = False
     pr = pg = -1
     tail = 2 if model.settings.posted_write_tail else 1
     dma_ext = model._dma[RES_EXT]
@@ -861,20 +921,20 @@ def _timed(self, limit: int) -> None:
             elif tracing:
                 # a trace (TRACES): as a superblock below, but the steady path's lazy state
                 # goes on through it
-                if steady and not cache.enabled:
+                if steady and not cache.enabled and not dl:
                     b = blocks.get(pc, _MISSING)
                     if b is _MISSING or b is not None and re_ in b[1]:
                         b = block_at(blocks, pc, re_, True, prof, True)
                     if b is not None:
                         @block_t(trace=True)
-            elif steady and not cache.enabled:
+            elif steady and not cache.enabled and not dl:
                 # a superblock (SUPERBLOCKS, _block): its instructions in the steady shape
                 # are placed by its prefix table, as the steady path below would one by one
                 b = block_at(blocks, pc, re_, True, prof, tracing)
                 if b is not None:
                     @tell_model()
                     @block_t(trace=False)
-            if inner and steady and pnpc == -1 and not cache.enabled:
+            if inner and steady and pnpc == -1 and not cache.enabled and not dl:
                 # the steady path's own loop (LAZY_STEADY): the steady path below, for one
                 # instruction after another while the shape holds; an instruction it may not
                 # place goes on below (its handler run, pnpc its next PC), as does one whose
@@ -941,7 +1001,7 @@ def _timed(self, limit: int) -> None:
                         n0 = -1
                     cyc += c
                     @profile()
-                    @block_end(also="lim0")
+                    @block_end(also="lim0", timed=True)
                     pc = npc
                     if not steady:
                         break
@@ -1094,7 +1154,8 @@ def _timed(self, limit: int) -> None:
                             n_other += 1
                 cyc += c
                 @profile()
-            @block_end()
+            @block_end(timed=True)
+            @slot_countdown()
             pc = npc
     finally:
         @tell_model(reset=False)

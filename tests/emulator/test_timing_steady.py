@@ -213,20 +213,21 @@ isr:    addi 1, r7
 """
 
 
-@pytest.mark.parametrize("timing", [False, True])
+@pytest.mark.parametrize("timing,waits", [(False, 0), (True, 0), (True, 2)])
 @pytest.mark.parametrize("chunk", [None, 7])
-def test_delay_slots_and_events_in_the_loop_same_as_run(timing, chunk):
+def test_delay_slots_and_events_in_the_loop_same_as_run(timing, waits, chunk):
     """Delayed branches (DBD, BRD, BcondD: their slots a store, loads and ALU operations) while
     timer 0 interrupts every few dozen cycles, the whole run or a run stopped every few cycles
-    (ends inside the slots): the untimed loop's own slots and events (CPU._slots,
-    CPU.events_in_loop) against `_step` and run() for each."""
+    (ends inside the slots): the loops' own slots (untimed CPU._slots, timed the loop's paths
+    counted down) and the untimed loop's events (CPU.events_in_loop) against `_step` and run()
+    for each; timed also from external memory (the steady path's shape)."""
     from emulator.asm import assemble
     from emulator.onchip import T_CLKSRC, T_GO, T_HLD, TIMER_BASES
     isr = assemble(DELAY_PROGRAM, "<t>").image.symbols["isr"].value
     out = []
     steps = []
     for on, events in ((True, True), (False, False), (True, False)):
-        cpu = bench._machine(DELAY_PROGRAM, timing, 0, "python")
+        cpu = bench._machine(DELAY_PROGRAM, timing, waits, "python")
         _shortcuts(cpu, on)
         cpu.events_in_loop = events
         cpu.set_reg("ar2", RAM1_START)
@@ -253,8 +254,11 @@ def test_delay_slots_and_events_in_the_loop_same_as_run(timing, chunk):
     # R2 (stored by the slot's STI), R4 counted down to 0; the timer interrupted some passes
     assert (r[0], r[2], r[4]) == (165, 310, 0)
     assert r[7] > 3
+    if chunk is None or not waits:
+        # the slots ran in the loop (runs of 7 cycles from external memory hold two
+        # instructions: a run rarely reaches the slots)
+        assert steps[0][0] < steps[1][0] / 2
     if not timing:
-        assert steps[0][0] < steps[1][0] / 2        # the slots ran in the loop
         assert steps[0][1] < steps[2][1]            # and events fired there (run() fired fewer)
         assert steps[0][2] and not steps[1][2]      # the profile was kept by runs
     assert out[0][5]                                # (a profile kept, the same on every path)

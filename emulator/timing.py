@@ -394,9 +394,10 @@ _PRUNE_KEEP = 64
 #: Not a hardware fact: the same placement found with less work (tests/emulator/
 #: test_timing_steady.py runs programs both ways and compares every instruction's cycles).
 STEADY_PATH = True
-#: _prune finds the entries to keep by sorting the keys and bisecting (C-level work) instead of a
-#: comprehension over every entry (off: the comprehension).  Not a hardware fact: the same entries
-#: are kept either way.
+#: _prune finds the entries to keep by sorting the keys and bisecting (C-level work), and on the
+#: external bus, where nothing is taken after _ext_hw, by looking at the cycles from the first
+#: kept to _ext_hw, instead of a comprehension over every entry (off: the comprehension).  Not a
+#: hardware fact: the same entries are kept either way.
 SORTED_PRUNE = True
 #: _alloc on the external bus (one access per cycle; a present entry is a taken cycle) when the
 #: bus is taken somewhere from `start` on: the first run of free cycles found from the list of
@@ -644,8 +645,17 @@ class TimingModel:
         # few kept are copied rather than the many deleted one by one
         keep = self._ee - _PRUNE_KEEP
         if self.sorted_prune:
+            ext = self._busy[RES_EXT]
+            dma_ext = self._dma[RES_EXT]
+            hw = self._ext_hw
             for busy in (*self._dma, *self._busy):
-                if busy:
+                if (busy is ext or busy is dma_ext) and len(busy) > hw + 1 - keep:
+                    # the external bus: nothing is taken after _ext_hw, so the entries kept are
+                    # those of keep .. _ext_hw (a few dozen), found without sorting the many
+                    kept = {k: busy[k] for k in range(keep, hw + 1) if k in busy}
+                    busy.clear()
+                    busy.update(kept)
+                elif busy:
                     ks = sorted(busy)
                     i = bisect_left(ks, keep)
                     if i:

@@ -629,3 +629,25 @@ def test_external_bus_first_free_run_and_dma_cycles_met(full_run):
     assert m._ext_hw == 16
     # every cycle 10 .. 16 taken now: a 3-cycle access from 10 goes right after, at 17
     assert m._alloc(RES_EXT, 10, 3) == 17 and m._ext_hw == 19
+
+
+@pytest.mark.parametrize("sorted_prune", [True, False])
+def test_prune_keeps_the_last_cycles_of_every_timeline(sorted_prune):
+    """The timelines forget what lies more than 64 cycles before the last end (_PRUNE_KEEP) and
+    keep the rest as it was: the external bus taken 0 .. 999 (nothing after _ext_hw), a DMA
+    slot on it, RAM0 slots out of order, each kept from cycle 1003 - 64 = 939 on, both ways of
+    finding them."""
+    from emulator.timing import RES_EXT, RES_RAM0
+    m = TimingModel()
+    m.sorted_prune = sorted_prune
+    ext = m._busy[RES_EXT]
+    ext.update(dict.fromkeys(range(1000), 1))
+    m._ext_hw = 999
+    m._dma[RES_EXT].update({500: 1, 950: 1})
+    m._busy[RES_RAM0].update({1001: 2, 10: 1, 940: 1, 938: 1, 1002: 1})
+    m._ee = 1003
+    m._prune()
+    assert m._busy[RES_EXT] == dict.fromkeys(range(939, 1000), 1)
+    assert m._dma[RES_EXT] == {950: 1}
+    assert m._busy[RES_RAM0] == {1001: 2, 940: 1, 1002: 1}
+    assert m._busy[RES_EXT] is ext                  # (in place: the timed loop holds it)

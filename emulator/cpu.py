@@ -973,22 +973,19 @@ class CPU:
         return True
 
     def _rpts_nops(self, limit: int) -> bool:
-        """RPTS of a plain NOP (no operand), after its one fetch: each repeat costs one cycle and
-        changes nothing but RC, the cycles and the profile (with a timing model: when the
-        pipeline is in TimingModel.nop_shape, which such a repeat keeps), so the repeats up to
-        the last one, or to `limit` (the next event or the end of the run), are charged at once,
-        as `_step` would one at a time.  False (nothing done) when the case does not hold."""
+        """RPTS of a plain NOP (no operand): each repeat costs one cycle and changes nothing but
+        RC, the cycles and the profile (with a timing model: when the pipeline is in
+        TimingModel.nop_shape, which such a repeat keeps), so the repeats up to the last one
+        (which ends the repeat mode as `_step`'s block end does), or to `limit` (the next event
+        or the end of the run), are charged at once, as `_step` would one at a time.  With a
+        timing model the first repeat, which fetches the NOP (SPRU031 7.1), is placed by the
+        model first, as `_step` places it.  False (nothing done) when the case does not hold."""
         r = self.r
         pc = self.pc
         rc = r[REG_RC]
-        # (_rpts_first: with a model, the first repeat's fetch is still to be placed)
-        if not self.rpts_nop_batch or self._rpts_first and self._timing is not None or \
-                self._delay or self._observers or self.lowpower or self.breakpoints or \
-                not 0 < rc < 0x80000000 or pc != r[REG_RE] & ADDRESS_MASK or \
-                not r[REG_ST] & ST_RM or self.halt_pending:
-            return False
-        k = min(rc, limit - self.cycles)
-        if k < 1:
+        if not self.rpts_nop_batch or self._delay or self._observers or self.lowpower or \
+                self.breakpoints or not 0 <= rc < 0x80000000 or \
+                pc != r[REG_RE] & ADDRESS_MASK or not r[REG_ST] & ST_RM or self.halt_pending:
             return False
         word = self.bus.peek(pc)
         plain = _PLAIN_NOP.get(word)
@@ -999,11 +996,38 @@ class CPU:
         if not plain:
             return False
         model = self._timing
+        first = self._rpts_first and model is not None
+        if first:
+            # the first repeat, with its fetch: as _step runs it
+            entry = self._entry(pc)
+            d, fetch = entry[5][:2]
+            self._rpts_first = False
+            self.pc_of_current_instruction = pc
+            self.sched.now = self.cycles
+            acc = self._acc
+            acc.clear()
+            if fetch is not None:
+                acc.append(fetch)
+            entry[0]()
+            if model._ee != self.cycles:
+                model.sync(self.cycles)
+            c, self.last_causes = model.cost(d, pc, acc, False)
+            acc.clear()
+            if self._profile is not None:
+                self._profile[pc] = self._profile.get(pc, 0) + c
+            self.cycles += c
+            self.instructions += 1
+            if not self._rpts_count(pc, 1):
+                return True
+            rc = r[REG_RC]
+        k = min(rc + 1, limit - self.cycles)
+        if k < 1:
+            return first
         if model is not None:
             if model._ee != self.cycles:
                 model.sync(self.cycles)
             if not model.nop_shape():
-                return False
+                return first
             model.note_nops(k)
         self.pc_of_current_instruction = pc
         self.sched.now = self.cycles + k - 1         # as after the last of them
@@ -1011,8 +1035,22 @@ class CPU:
             self._profile[pc] = self._profile.get(pc, 0) + k
         self.cycles += k
         self.instructions += k
-        r[REG_RC] = rc - k
+        self._rpts_count(pc, k)
         return True
+
+    def _rpts_count(self, pc: int, k: int) -> bool:
+        """`k` repeats of the RPTS instruction at pc done (RC >= k - 1): RC counts them down,
+        and when the last is among them the repeat mode ends and the PC goes on (`_rptb_end`'s
+        block end, k at a time).  Whether the repeat goes on."""
+        r = self.r
+        rc = r[REG_RC] - k
+        r[REG_RC] = rc & M32
+        if rc >= 0:
+            return True
+        r[REG_ST] &= ~ST_RM
+        self._rpts = False
+        self.pc = (pc + 1) & ADDRESS_MASK
+        return False
 
     def _step(self):
         """One instruction with every check: delay slots, RPTS, breakpoints, observers, timing."""

@@ -161,8 +161,11 @@ loop:   rpts 40
 @pytest.mark.parametrize("chunk", [None, 7])
 def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
     """RPTS n NOP (also n = 0, NOP with an operand, a run stopped every few cycles: a batch ends
-    at the run's limit) with and without the batch."""
+    at the run's limit) with and without the batch.  Whole, the batch runs every repeat of a
+    plain NOP, the first (timed: with its fetch) and the last (the repeat's end) included:
+    `_step` runs only the three NOP *AR0++ a pass (an operand: not plain)."""
     out = []
+    steps = []
     for batch in (True, False):
         cpu = bench._machine(RPTS_PROGRAM, timing, waits, "python")
         _shortcuts(cpu, batch)
@@ -171,6 +174,7 @@ def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
         cpu.enable_budget_log()
         log = []
         _record_starts(cpu, log)
+        steps.append(_count_calls(cpu, "_step"))
         reason = _run_all(cpu, chunk)
         out.append((reason, list(cpu.r), cpu.pc, cpu.cycles, cpu.instructions,
                     cpu.take_profile(), _not_nop_repeats(cpu, log),
@@ -182,6 +186,8 @@ def test_rpts_nop_batch_same_as_one_step_each(timing, waits, chunk):
     # hand count: 2 + 3 passes of 68 (RPTS n runs its instruction n + 1 times: 41 + 1 + 3 +
     # 6 + 8 repeats, 5 RPTS, ADDI, STI, SUBI, BNZ) + IDLE
     assert instructions == 2 + 3 * 68 + 1
+    if chunk is None:
+        assert steps[0][0] == 3 * 3 and steps[1][0] == 3 * 59
 
 
 DELAY_PROGRAM = """

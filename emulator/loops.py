@@ -561,11 +561,11 @@ def after_read_check() -> str:
     the model's _ee), its handler run.  Its fetch of 1 + w cycles (w >= pg wait states) does
     not fit before the access, so _place puts it at p_r + 1 .. p_r + 1 + w; D follows at ds =
     p_r + w + 2, R at ds + 1, E at ds + 2 (when X ended by ds + 1).  Kept (p_r) when that is
-    so - an external fetch of w >= pg with the cache off, not flushing, no register stall, no DMA on
-    the bus, at most one data access, internal, whose slot (R or E) is free and is taken
-    here - else p_r = -1 and the model places it.  (The register stall and X's end after ds + 1
-    are guards: under the model's rules neither comes after a one-cycle X, whose windows end
-    by its end + 1 = p_r + 2.  X sets p_r only when it leaves the pipeline out of the
+    so - an external fetch of w >= pg with the cache off, not flushing, no register stall, no
+    DMA on the bus, at most one data access, internal, whose slot (R or E) is free and is
+    taken here - else p_r = -1 and the model places it.  (The register stall and X's end
+    after ds + 1 are guards: under the model's rules neither comes after a one-cycle X, whose
+    windows end by its end + 1.  X sets p_r only when it leaves the pipeline out of the
     canonical shape, so that this instruction cannot take the loop's fast branch instead.)"""
     return _fill("""
         if x[4] >= 0 and not x[3] and len(acc) < 2 and not dma_ext and not cache.enabled:
@@ -589,11 +589,11 @@ def after_write() -> str:
     """AFTER_READ: an external write W (xw) of a non-flushing instruction in the steady shape, as
     _place places it on the free bus: the fetch as the steady path's (cyc - 2 .. ds - 1), E at
     es = ds + 2, the write on the bus from es for EXT_WRITE_CYCLES + d cycles (d its wait
-    states; one right after a read, which takes longer, is left to the model: not in this
-    shape, where the bus is free from cyc - 2), the end the later of E's and the write's (its last cycle the next instruction's
-    when posted_write_tail); its cycles beyond the base are wait states up to w + d, then
-    memory.  Counted as the model's own (after_read_place).  The next instruction's fetch
-    finds the two cycles ds, ds + 1 free before the write (pg = 2): after_read_check."""
+    states; one right after a read, which takes longer, is left to the model), the end the
+    later of E's and the write's (its last cycle the next instruction's when
+    posted_write_tail); its cycles beyond the base are wait states up to w + d, then memory.
+    Counted as the model's own (after_read_place).  The next instruction's fetch finds the
+    two cycles ds, ds + 1 free before the write (pg = 2): after_read_check."""
     return _fill("""
         acc.clear()
         wd = model._wtab[xw[2]]
@@ -853,9 +853,13 @@ def _timed(self, limit: int) -> None:
     the loop's end (a device the handler calls does not read the model).  An instruction
     whose fetch only takes the bus (PLACE_FETCH_ONLY) goes to TimingModel.place_fetch.
 
-    AFTER_READ: the instruction after such an external read, whose fetch waits for the bus
-    the read holds, is placed here too (after_read_check) and leaves the steady shape again:
-    the firmware's device reads and EPROM constants no longer take two trips to the model."""
+    AFTER_READ: an external write in the steady shape (after_write), and the instruction
+    after such an external read or write, whose fetch waits for the bus the access holds
+    (after_read_check), are placed here too; the latter leaves the steady shape again.  The
+    firmware's device accesses and EPROM constants no longer take two trips to the model.
+
+    SLOTS_IN_LOOP: a delayed branch's slots run in the outer path, counted down there
+    (resume_t, slot_countdown), not one `_step` each."""
     @enter()
     model = self._timing
     cost = model.cost

@@ -575,10 +575,12 @@ def after_read_check() -> str:
                 p_r = -1
             elif acc:
                 a = acc[0]
-                if a[3]:
-                    p_r = -1
-                else:
+                if not a[3]:
                     @slot(e="ds + 2", full="p_r = -1")
+                elif a[1] == READ and a[2] < len(model._wtab):
+                    xq = a                      # an external read itself: read_after
+                else:
+                    p_r = -1
         else:
             p_r = -1
         """)
@@ -630,6 +632,50 @@ def after_write() -> str:
         if not fast:
             pr = hw
             pg = 2
+        """)
+
+
+@_piece
+def read_after() -> str:
+    """AFTER_READ: the instruction after_read_check kept whose one access is an external read xq
+    (the firmware reads a converter right after starting it): its fetch as there (D at ds), the
+    read on the bus free after it from R = ds + 1 for 1 + r cycles, E after it; its cycles
+    beyond the base are wait states up to w + r, then memory.  The model is told at once, as
+    after the first read (whose shape this leaves: the next instruction's fetch waits for this
+    read, pr)."""
+    return _fill("""
+        acc.clear()
+        wr_ = model._wtab[xq[2]]
+        for k in range(p_r + 1, ds):
+            ext[k] = 1
+        rs = ds + 1
+        r_end = rs + wr_
+        for k in range(rs, rs + EXT_READ_CYCLES + wr_):
+            ext[k] = 1
+        model._ext_hw = model._last_ext_read_end = r_end
+        base = x[2]
+        ee = r_end + base
+        @stages(d="ds", r="rs", e="r_end + 1", ee="ee", hw=False)
+        @writers(at="ee + 1")
+        c = ee - cyc
+        k = c - base
+        if k > wt + wr_:
+            o_wait += wt + wr_
+            o_mem += k - wt - wr_
+        else:
+            o_wait += k
+        o_base += base
+        n_other += 1
+        o_n += 1
+        model._calls += 1
+        if model._calls >= PRUNE_EVERY:
+            model._calls = 0
+            model._prune()
+        fast = self._fast_mode = wr_ == 0 and base == 1
+        steady = False
+        if not fast:
+            pr = r_end
+            pg = 1
         """)
 
 
@@ -1094,6 +1140,7 @@ def _timed(self, limit: int) -> None:
                         @tell_model()
                         p_r = pr            # (AFTER_READ: an external access just placed)
                         pr = -1
+                        xq = None
                         if p_r >= 0:
                             @after_read_check()
                         if xr is not None:
@@ -1132,7 +1179,10 @@ def _timed(self, limit: int) -> None:
                         elif xw is not None:
                             @after_write()
                         elif p_r >= 0:
-                            @after_read_place()
+                            if xq is None:
+                                @after_read_place()
+                            else:
+                                @read_after()
                         elif fetch_only and not acc and x[4] >= 0 and not cache.enabled:
                             # its fetch its only access (TimingModel.place_fetch)
                             if model._ee != cyc:

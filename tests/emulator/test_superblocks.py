@@ -316,7 +316,7 @@ def test_firmware_on_the_board_same_both_ways(switch):
     (on, s_on), (off, s_off) = ends
     if switch == "place_fetch_only":
         # (fewer since the loop places the instructions after external accesses, AFTER_READ)
-        assert fetch_only[1] > 500 and fetch_only[0] == 0
+        assert fetch_only[1] > 200 and fetch_only[0] == 0
     if switch == "quiet_wreg":
         assert attention[1] < attention[0] - 1000
     if switch == "after_read":
@@ -417,9 +417,9 @@ loop:   ldi @c1, r0             ; an external read ...
         ldi *ar3, r5
         sti r5, *ar2++(1)       ; an internal write (the loop)
         ldi @cp, ar0            ; AR0 read ...
-        ldi *ar0, r6            ; ... and used at once: a register stall (the model)
+        ldi *ar0, r6            ; ... and used at once: no stall after the read (the loop)
         ldi @c1, r0
-        ldi @c2, r7             ; an external read (the model), itself followed by
+        ldi @c2, r7             ; an external read after one (the loop), followed by
         addi 1, r7              ; registers only (the loop)
         ldi @c1, r0
         ldi *ar2, r1 || ldi *ar4, r3    ; two accesses (the model)
@@ -429,7 +429,7 @@ loop:   ldi @c1, r0             ; an external read ...
         ldi *ar2, r4            ; an internal read (the loop)
         sti r1, @c3             ; (the loop)
         sti r2, @c3             ; a write after a write (the model)
-        ldi @c1, r0             ; (the model: the bus is busy)
+        ldi @c1, r0             ; (the model: the pipeline is not steady after it)
         sti r0, @c3             ; a write right after a read (the model)
         ldi @c1, r0
         db ar1, loop            ; a flushing one (the model)
@@ -439,9 +439,9 @@ c2:     .word 7
 cp:     .word 0x809c10
 c3:     .word 0
 """
-#: what READS's loop places each pass with AFTER_READ: four instructions after a read (ADDI,
-#: LDI, STI, ADDI), three writes and the two after them
-READS_PLACED = 9
+#: what READS's loop places each pass with AFTER_READ: six instructions after a read (ADDI,
+#: LDI, STI, LDI, LDI, ADDI), three writes and the two after them
+READS_PLACED = 11
 #: of those, the writes (placed alone, without the instruction before or after them)
 READS_WRITES = 3
 
@@ -507,14 +507,16 @@ def _reads_c3() -> int:
     return res.image.symbols["c3"].value
 
 
-def _pairs_machine(on: bool, pairs: int, access: str = "ldi @c1, r0", waits: int = 2):
-    """`pairs` times an external read (or write: `access`) then an instruction of registers
-    only, straight, then IDLE: code and data in external memory with `waits` wait states."""
+def _pairs_machine(on: bool, pairs: int, access: str = "ldi @c1, r0", waits: int = 2,
+                   second: str = "addi r0, r1"):
+    """`pairs` times an external read (or write: `access`) then `second` (registers only by
+    default), straight, then IDLE: code and data in external memory with `waits` wait states
+    (C2 holds an address in RAM1)."""
     from emulator.asm import assemble
     from emulator.run import bare_reset, build_bare, load_into
-    body = f"        {access}\n        addi r0, r1\n" * pairs
+    body = f"        {access}\n        {second}\n" * pairs
     res = assemble(f"        .text\n        .word start\nstart:  nop\n{body}        idle\n"
-                   f"c1:     .word 5\n", "<pairs>")
+                   f"c1:     .word 5\nc2:     .word 0x809c10\n", "<pairs>")
     assert not res.errors, res.errors
     bus, sched, cpu = build_bare(timing=True, external=True, wait_states=waits, core="python")
     load_into(bus, res.image)
@@ -540,9 +542,25 @@ def _pairs_machine(on: bool, pairs: int, access: str = "ldi @c1, r0", waits: int
 #: - a write, w = 1: the next fetch (2 cycles) fits the 2 free ones before the write: 1 cycle;
 #:   the pipeline is not steady after it (the bus is taken on), so the next write's fetch waits
 #:   for the bus: 6 cycles (1 base, 2 wait, 3 memory), and so on.  Only the first write is
-#:   placed by the loop (then the shape is lost), and not the instruction after it.
+#:   placed by the loop (then the shape is lost), and not the instruction after it;
+#: - an AR read, then used for an internal read: as a read then registers (the AR is ready
+#:   at the read's end + 1, the next D comes 3 cycles later: no register stall);
+#: - a read after a read, w = 2: its fetch waits for the first read's last cycle (1 + 2),
+#:   D, its own read 1 + 2, E: 7 cycles (1 base, 4 wait, 2 memory); every read after the
+#:   first is such a one, placed by the loop;
+#: - a write, then a read: the read waits for the write's 4 bus cycles: fetch 3, D, read 3,
+#:   E: 9 (1 base, 4 wait, 4 memory); the next write waits for that read: 7 (1 base, 4 wait,
+#:   2 memory); after the first pair neither is in a shape the loop places.
 PAIRS = [("ldi @c1, r0", 2, 10, {"base": 2, "wait": 6, "memory": 2},
           [(5, {"base": 1, "wait": 4}), (5, {"base": 1, "wait": 2, "memory": 2})], 1),
+         ("ldi @c2, ar0|ldi *ar0, r6", 2, 10, {"base": 2, "wait": 6, "memory": 2},
+          [(5, {"base": 1, "wait": 4}), (5, {"base": 1, "wait": 2, "memory": 2})], 1),
+         ("ldi @c1, r0|ldi @c1, r1", 2, 14, {"base": 2, "wait": 8, "memory": 4},
+          [(7, {"base": 1, "wait": 4, "memory": 2}), (7, {"base": 1, "wait": 4, "memory": 2})],
+          2),
+         ("sti r0, @c1|ldi @c1, r1", 2, 16, {"base": 2, "wait": 8, "memory": 6},
+          [(7, {"base": 1, "wait": 4, "memory": 2}), (9, {"base": 1, "wait": 4, "memory": 4})],
+          0),
          ("sti r0, @c1", 2, 12, {"base": 2, "wait": 6, "memory": 4},
           [(5, {"base": 1, "wait": 4}), (7, {"base": 1, "wait": 2, "memory": 4})], 2),
          ("ldi @c1, r0", 1, 7, {"base": 2, "wait": 3, "memory": 2},
@@ -556,11 +574,12 @@ def test_after_read_pair_cycles_by_hand(access, waits, cycles, causes, stepped, 
     """A pair more costs the hand count, with AFTER_READ (the loop places what it may) and
     without (the model), and the runs end alike both ways; stepped (the model alone, _step) a
     pair after the first reads the same, one by one."""
+    access, second = (access.split("|") + ["addi r0, r1"])[:2]
     runs = {}
     for on in (True, False):
         per = []
         for pairs in (3, 4):
-            cpu = _pairs_machine(on, pairs, access, waits)
+            cpu = _pairs_machine(on, pairs, access, waits, second)
             assert cpu.run(100_000) == "idle"
             per.append((cpu.cycles, dict(cpu.timing.totals), cpu.after_read_placed))
         (c3, t3, n3), (c4, t4, n4) = per
@@ -569,7 +588,7 @@ def test_after_read_pair_cycles_by_hand(access, waits, cycles, causes, stepped, 
         assert n4 - n3 == (placed if on else 0)
         runs[on] = [p[:2] for p in per]
     assert runs[True] == runs[False]
-    cpu = _pairs_machine(True, 3, access, waits)
+    cpu = _pairs_machine(True, 3, access, waits, second)
     for _ in range(3):
         cpu.step()                      # NOP and the first pair
     pair = []

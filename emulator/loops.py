@@ -563,10 +563,12 @@ def after_read_check() -> str:
     p_r + w + 2, R at ds + 1, E at ds + 2 (when X ended by ds + 1).  Kept (p_r) when that is
     so - an external fetch of w >= pg with the cache off, not flushing, no register stall, no
     DMA on the bus, at most one data access, internal, whose slot (R or E) is free and is
-    taken here - else p_r = -1 and the model places it.  (The register stall and X's end
-    after ds + 1 are guards: under the model's rules neither comes after a one-cycle X, whose
-    windows end by its end + 1.  X sets p_r only when it leaves the pipeline out of the
-    canonical shape, so that this instruction cannot take the loop's fast branch instead.)"""
+    taken here - else p_r = -1 and the model places it.  (p_r >= 0 only where the shape is not
+    steady, so xr and xw are None here and ds, wt are this instruction's.  The register stall
+    and X's end after ds + 1 are guards: under the model's rules neither comes after a
+    one-cycle X, whose windows end by its end + 1.  X sets p_r only when it leaves the
+    pipeline out of the canonical shape, so that this instruction cannot take the loop's fast
+    branch instead.)"""
     return _fill("""
         if x[4] >= 0 and not x[3] and len(acc) < 2 and not dma_ext and not cache.enabled:
             wt = model._wtab[x[4]]

@@ -554,6 +554,69 @@ def untaken(call: str) -> str:
 
 
 @_piece
+def ext_read(access: str, fetch: str) -> str:
+    """One external data read `access` (the instruction's only access) on a bus free after its
+    fetch, whose bus cycles run from `fetch` to ds - 1 (D at ds): the read at R = ds + 1 for
+    1 + r cycles (r its wait states), E after it, the end after the base cycles; the model
+    told at once (its bus cycles, stages, last read and the instruction's register windows)."""
+    return _fill("""
+        acc.clear()
+        wr_ = model._wtab[{access}[2]]
+        for k in range({fetch}, ds):
+            ext[k] = 1
+        rs = ds + 1
+        r_end = rs + wr_
+        for k in range(rs, rs + EXT_READ_CYCLES + wr_):
+            ext[k] = 1
+        model._ext_hw = model._last_ext_read_end = r_end
+        base = x[2]
+        ee = r_end + base
+        @stages(d="ds", r="rs", e="r_end + 1", ee="ee", hw=False)
+        @writers(at="ee + 1")
+        """, access=access, fetch=fetch)
+
+
+@_piece
+def placed_count(waits: str, tell: bool = False) -> str:
+    """AFTER_READ: an instruction the loop placed for the model, counted as the model's own: its
+    cycles c (it ends at ee), beyond its base `waits` wait states at most, the rest memory
+    (_place's split without register stall or DMA), summed in o_*; the model's prune counter
+    (`tell`: the steady path's lazy state told first)."""
+    return _fill("""
+        c = ee - cyc
+        k = c - base
+        if k > {waits}:
+            o_wait += {waits}
+            o_mem += k - {minus}
+        else:
+            o_wait += k
+        o_base += base
+        n_other += 1
+        o_n += 1
+        model._calls += 1
+        if model._calls >= PRUNE_EVERY:
+            model._calls = 0
+            {tell}
+            model._prune()
+        """, waits=waits, minus=waits.replace(" + ", " - "), tell="@tell_model()" if tell else "")
+
+
+@_piece
+def after_access(fast: str, end: str, gap: int) -> str:
+    """The shape an external access placed on the free bus leaves: canonical when `fast`, never
+    steady (the bus is taken up to `end`, past D); when not canonical (and AFTER_READ on) the
+    next instruction comes to after_read_check with p_r = `end` and `gap` free cycles before
+    the access."""
+    return _fill("""
+        fast = self._fast_mode = {fast}
+        steady = False
+        if after_read and not fast:
+            pr = {end}
+            pg = {gap}
+        """, fast=fast, end=end, gap=str(gap))
+
+
+@_piece
 def after_read_check() -> str:
     """AFTER_READ: the instruction after an external read X (or write, after_write) placed on the
     steady shape's free bus (p_r: the access's last bus cycle; X's D at ds_X, the bus free
@@ -615,25 +678,8 @@ def after_write() -> str:
             ee = k
         @stages(d="ds", e="es", ee="ee", hw=False)
         @writers(at="ee + 1")
-        c = ee - cyc
-        k = c - base
-        if k > wt + wd:
-            o_wait += wt + wd
-            o_mem += k - wt - wd
-        else:
-            o_wait += k
-        o_base += base
-        n_other += 1
-        o_n += 1
-        model._calls += 1
-        if model._calls >= PRUNE_EVERY:
-            model._calls = 0
-            model._prune()
-        fast = self._fast_mode = ds == ee - 2
-        steady = False
-        if not fast:
-            pr = hw
-            pg = 2
+        @placed_count(waits="wt + wd")
+        @after_access(fast="ds == ee - 2", end="hw", gap=2)
         """)
 
 
@@ -646,38 +692,9 @@ def read_after() -> str:
     after the first read (whose shape this leaves: the next instruction's fetch waits for this
     read, pr)."""
     return _fill("""
-        acc.clear()
-        wr_ = model._wtab[xq[2]]
-        for k in range(p_r + 1, ds):
-            ext[k] = 1
-        rs = ds + 1
-        r_end = rs + wr_
-        for k in range(rs, rs + EXT_READ_CYCLES + wr_):
-            ext[k] = 1
-        model._ext_hw = model._last_ext_read_end = r_end
-        base = x[2]
-        ee = r_end + base
-        @stages(d="ds", r="rs", e="r_end + 1", ee="ee", hw=False)
-        @writers(at="ee + 1")
-        c = ee - cyc
-        k = c - base
-        if k > wt + wr_:
-            o_wait += wt + wr_
-            o_mem += k - wt - wr_
-        else:
-            o_wait += k
-        o_base += base
-        n_other += 1
-        o_n += 1
-        model._calls += 1
-        if model._calls >= PRUNE_EVERY:
-            model._calls = 0
-            model._prune()
-        fast = self._fast_mode = wr_ == 0 and base == 1
-        steady = False
-        if not fast:
-            pr = r_end
-            pg = 1
+        @ext_read(access="xq", fetch="p_r + 1")
+        @placed_count(waits="wt + wr_")
+        @after_access(fast="not wr_ and base == 1", end="r_end", gap=1)
         """)
 
 
@@ -696,21 +713,7 @@ def after_read_place() -> str:
         ld = ds
         lee = ee
         @writers(at="ee + 1")
-        c = ee - cyc
-        k = c - base
-        if k > wt:
-            o_wait += wt
-            o_mem += k - wt
-        else:
-            o_wait += k
-        o_base += base
-        n_other += 1
-        o_n += 1
-        model._calls += 1
-        if model._calls >= PRUNE_EVERY:
-            model._calls = 0
-            @tell_model()
-            model._prune()
+        @placed_count(waits="wt", tell=True)
         fast = steady = self._fast_mode = base == 1
         """)
 
@@ -1151,19 +1154,7 @@ def _timed(self, limit: int) -> None:
                             # cycles (r its wait states), E after it; cost w + r + base, w + r
                             # of it "wait"; the pipeline leaves the steady shape (the next
                             # fetch waits for the bus)
-                            acc.clear()
-                            wr_ = model._wtab[xr[2]]
-                            for k in range(cyc - 2, ds):
-                                ext[k] = 1
-                            rs = ds + 1
-                            r_end = rs + wr_
-                            for k in range(rs, rs + EXT_READ_CYCLES + wr_):
-                                ext[k] = 1
-                            model._ext_hw = model._last_ext_read_end = r_end
-                            base = x[2]
-                            ee = r_end + base
-                            @stages(d="ds", r="rs", e="r_end + 1", ee="ee", hw=False)
-                            @writers(at="ee + 1")
+                            @ext_read(access="xr", fetch="cyc - 2")
                             c = ee - cyc
                             s_n += 1
                             s_base += base
@@ -1173,11 +1164,7 @@ def _timed(self, limit: int) -> None:
                             # the shape left (canonical(), steady_shape()): fetching may start
                             # at D (ds, the flush window is older), the end is ee = ds + 1 +
                             # r + base, and the bus is taken up to r_end > ds
-                            fast = self._fast_mode = wr_ == 0 and base == 1
-                            steady = False
-                            if after_read and not fast:
-                                pr = r_end
-                                pg = 1
+                            @after_access(fast="not wr_ and base == 1", end="r_end", gap=1)
                         elif xw is not None:
                             @after_write()
                         elif p_r >= 0:

@@ -107,18 +107,25 @@ isr:    addi 1, r7
 """
 
 
-def _program_machine(on: bool, timing: bool, waits: int, switch: str = "superblocks"):
+def _bare_program(source: str, where: str, timing: bool, waits: int):
+    """`source` assembled and loaded into a bare Python machine (external memory with `waits`
+    wait states, ideal memory when 0), reset, its PC at `start`: (cpu, bus, symbols)."""
     from emulator.asm import assemble
     from emulator.run import bare_reset, build_bare, load_into
-    res = assemble(PROGRAM, "<superblocks>")
+    res = assemble(source, where)
     assert not res.errors, res.errors
     sym = {k: v.value for k, v in res.image.symbols.items()}
     bus, sched, cpu = build_bare(timing=timing, external=waits > 0, wait_states=waits,
                                  core="python")
     load_into(bus, res.image)
     bare_reset(cpu)
-    _switch(cpu, switch, on)
     cpu.pc = sym["start"]
+    return cpu, bus, sym
+
+
+def _program_machine(on: bool, timing: bool, waits: int, switch: str = "superblocks"):
+    cpu, bus, sym = _bare_program(PROGRAM, "<superblocks>", timing, waits)
+    _switch(cpu, switch, on)
     cpu.set_reg("ar2", RAM1_START)
     cpu.set_reg("ar5", sym["tgt"])
     cpu.set_reg("ar6", sym["alt"])
@@ -127,7 +134,7 @@ def _program_machine(on: bool, timing: bool, waits: int, switch: str = "superblo
     cpu.set_reg("st", 0x2000)                             # GIE
     cpu.enable_budget_log()
     for c in (37, 151, 402, 777, 1201, 1733):
-        sched.at(c, cpu.request_interrupt, 0)
+        cpu.sched.at(c, cpu.request_interrupt, 0)
     return cpu
 
 
@@ -447,16 +454,8 @@ READS_WRITES = 3
 
 
 def _reads_machine(on: bool, passes: int):
-    from emulator.asm import assemble
-    from emulator.run import bare_reset, build_bare, load_into
-    res = assemble(READS.format(passes=passes - 1), "<reads>")
-    assert not res.errors, res.errors
-    sym = {k: v.value for k, v in res.image.symbols.items()}
-    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=2, core="python")
-    load_into(bus, res.image)
-    bare_reset(cpu)
+    cpu, bus, sym = _bare_program(READS.format(passes=passes - 1), "<reads>", True, 2)
     cpu.after_read = on
-    cpu.pc = sym["start"]
     cpu.set_reg("ar2", RAM1_START)
     cpu.set_reg("ar3", sym["c2"])
     cpu.set_reg("ar4", RAM1_START + 0x20)
@@ -512,17 +511,11 @@ def _pairs_machine(on: bool, pairs: int, access: str = "ldi @c1, r0", waits: int
     """`pairs` times an external read (or write: `access`) then `second` (registers only by
     default), straight, then IDLE: code and data in external memory with `waits` wait states
     (C2 holds an address in RAM1)."""
-    from emulator.asm import assemble
-    from emulator.run import bare_reset, build_bare, load_into
     body = f"        {access}\n        {second}\n" * pairs
-    res = assemble(f"        .text\n        .word start\nstart:  nop\n{body}        idle\n"
-                   f"c1:     .word 5\nc2:     .word 0x809c10\n", "<pairs>")
-    assert not res.errors, res.errors
-    bus, sched, cpu = build_bare(timing=True, external=True, wait_states=waits, core="python")
-    load_into(bus, res.image)
-    bare_reset(cpu)
+    cpu, bus, sym = _bare_program(f"        .text\n        .word start\nstart:  nop\n{body}"
+                                  f"        idle\nc1:     .word 5\nc2:     .word 0x809c10\n",
+                                  "<pairs>", True, waits)
     cpu.after_read = on
-    cpu.pc = res.image.symbols["start"].value
     return cpu
 
 
@@ -621,16 +614,8 @@ new:    addi 1000, r4
 
 
 def _guards(on: bool, timing: bool = True):
-    from emulator.asm import assemble
-    from emulator.run import bare_reset, build_bare, load_into
-    res = assemble(GUARDS, "<traces>")
-    assert not res.errors, res.errors
-    sym = {k: v.value for k, v in res.image.symbols.items()}
-    bus, sched, cpu = build_bare(timing=timing, external=True, wait_states=1, core="python")
-    load_into(bus, res.image)
-    bare_reset(cpu)
+    cpu, bus, sym = _bare_program(GUARDS, "<traces>", timing, 1)
     cpu.traces = on
-    cpu.pc = sym["start"]
     cpu.set_reg("ar5", sym["patch"])
     # R5: the word stored over `patch` at every even pass, `new`'s (ADDI 1000, R4)
     cpu.set_reg("r5", bus.peek(sym["new"]))

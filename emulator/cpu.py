@@ -176,12 +176,13 @@ QUIET_INTERRUPT_LINES = True
 #: loop).  Not a hardware fact: the same placement with less work (the instance's
 #: place_fetch_only; off: _place; tests/emulator/test_superblocks.py runs programs both ways)
 PLACE_FETCH_ONLY = True
-#: the instruction after an external data read placed by the timed loop's steady path (a device
-#: or an EPROM constant: the bus is taken by the read when it would fetch) is placed by the loop
-#: with TimingModel._place's arithmetic for that case (emulator/loops.py after_read_check), not
-#: by place_fetch or _place.  Not a hardware fact: the same placement with less work (the
-#: instance's after_read; off: the model; tests/emulator/test_superblocks.py runs programs both
-#: ways)
+#: an external data write in the timed loop's steady shape, and the instruction after an
+#: external data access placed there (a device or an EPROM constant: the bus is taken by the
+#: access when it would fetch; a read right after it too), are placed by the loop with
+#: TimingModel._place's arithmetic for those cases (emulator/loops.py after_write,
+#: after_read_check), not by place_fetch or _place.  Not a hardware fact: the same placement
+#: with less work (the instance's after_read; off: the model; tests/emulator/test_superblocks.py
+#: runs programs both ways and counts pair costs by hand)
 AFTER_READ = True
 #: timed handlers read and write whole pages of plain internal RAM themselves and record the
 #: access for the timing model as CPU._rd_t/_wr_t would (_inline_timed).  Not a hardware fact:
@@ -408,8 +409,8 @@ class CPU:
         self.quiet_lines = QUIET_INTERRUPT_LINES
         self.place_fetch_only = PLACE_FETCH_ONLY
         self.after_read = AFTER_READ
-        #: instructions the timed loop placed after an external read (AFTER_READ; a count for
-        #: tests and profiles)
+        #: instructions the timed loop placed for the model (AFTER_READ: external writes and the
+        #: instructions after external accesses; a count for tests and profiles)
         self.after_read_placed = 0
         self._inline_ram = INLINE_TIMED_RAM
         self.resume_after_attention = RESUME_AFTER_ATTENTION
@@ -921,14 +922,8 @@ class CPU:
                     self.lowpower or self.breakpoints or r[REG_ST] & ST_RM or cycle >= end:
                 break
             entry = hc.get(pc)
-            if entry is None or slot_ok.get(pc) is not entry:
-                # (an instruction found fit for a slot is remembered with its cache entry: the
-                # entry is made again when the word changes)
-                d = self._slot_decoded(pc)
-                if d.form is not None and d.form.sem in FORBIDDEN_IN_SLOT:
-                    break
-                if entry is not None:
-                    slot_ok[pc] = entry
+            if (entry is None or slot_ok.get(pc) is not entry) and not self._slot_fits(pc):
+                break
             if INT_PIN_MODE == "level":
                 r[REG_IF] |= ~self.pins & 0xF       # as run()'s _check_interrupts before each
             if sched.next_cycle() <= cycle:
@@ -962,7 +957,8 @@ class CPU:
 
     def _slot_fits(self, pc: int) -> bool:
         """Whether the instruction at pc may run in a delay slot (`_step` reports one that may
-        not, FORBIDDEN_IN_SLOT); one found fit is remembered with its cache entry."""
+        not, FORBIDDEN_IN_SLOT); one found fit is remembered with its cache entry (made again
+        when the word changes)."""
         entry = self.code.get(pc)
         if entry is None or self._slot_ok.get(pc) is not entry:
             d = self._slot_decoded(pc)

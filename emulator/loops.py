@@ -131,35 +131,30 @@ def rptb_count(back: bool = False, done: str = "re_ = re1 = -5") -> str:
 
 
 @_piece
-def resume(also: str = "") -> str:
+def resume(also: str = "", timed: bool = False) -> str:
     """After a call for attention (lim[0] == 0): go on here when run() would come straight back
-    (CPU._resume), with RE and RM as they are now; `also`: another local to take the limit."""
+    (CPU._resume), with RE and RM as they are now; `also`: another local to take the limit.
+    `timed` (SLOTS_IN_LOOP): it may go on with a delayed branch's slots pending (CPU._resume's
+    `slots`, the repeat mode off, the first slot's instruction fit for one); then dl, the slots
+    the loop counts down (`slot_countdown`), is set from CPU._delay when the branch that set it
+    has just run - in the steady path's own loop (also lim0: which then ends, lim0 = 0, and the
+    slots run in the outer path, which counts them) or in the outer path (dnew: its count-down
+    passes this instruction, the branch itself).  A first slot whose instruction may not be in
+    one ends the loop: `_step` reports it."""
+    take = also + " = " if also else ""
     return _fill("""
-        limit = lim[0] = {also}self._resume(limit, cyc)
+        limit = lim[0] = {take}self._resume(limit, cyc{slots})
+        {pending}
         re_, re1 = self._block_end()
-        """, also=also + " = " if also else "")
-
-
-@_piece
-def resume_t(inner: bool = False) -> str:
-    """`resume` in the timed loop (SLOTS_IN_LOOP): it may go on with a delayed branch's slots
-    pending (CPU._resume's `slots`, the repeat mode off, the first slot's instruction fit for
-    one); then dl, the slots the loop counts down (`slot_countdown`), is set from CPU._delay
-    when the branch that set it has just run - in the steady path's own loop (`inner`: which
-    then ends, lim0 = 0: the slots run in the outer path, which counts them) or in the outer
-    path (dnew: its count-down passes this instruction, the branch itself).  A first slot
-    whose instruction may not be in one ends the loop: `_step` reports it."""
-    return _fill("""
-        limit = lim[0] = {also}self._resume(limit, cyc, slots_here)
-        if limit and self._delay and not dl:
-            # a delayed branch has just run: its slots run here, counted down
-            if self._slot_fits(npc):
-                dl = self._delay
-                {new}
-            else:
-                limit = lim[0] = {also}0
-        re_, re1 = self._block_end()
-        """, also="lim0 = " if inner else "", new="lim0 = 0" if inner else "dnew = True")
+        """, take=take, slots=", slots_here" if timed else "", pending=_fill("""
+            if limit and self._delay and not dl:
+                # a delayed branch has just run: its slots run here, counted down
+                if self._slot_fits(npc):
+                    dl = self._delay
+                    {new}
+                else:
+                    limit = lim[0] = {take}0
+            """, take=take, new="lim0 = 0" if also == "lim0" else "dnew = True") if timed else "")
 
 
 @_piece
@@ -211,8 +206,7 @@ def block_end(next_known: bool = False, back: bool = False, also: str = "",
                 # a call for attention: go on here when run() would come straight back
                 {resume}
         """, test="pc == re_" if next_known else "npc == re1 and pc == re_",
-                 resume=(f"@resume_t(inner={also == 'lim0'!r})" if timed else
-                         f"@resume(also={also!r})"),
+                 resume=f"@resume(also={also!r}, timed={timed!r})",
                  live=LIVE_END.replace(" and npc == pc + 1", "") if next_known else LIVE_END,
                  back="back = False" if back else "", back_arg=repr(back))
 
@@ -587,7 +581,7 @@ def placed_count(waits: str, tell: bool = False) -> str:
         k = c - base
         if k > {waits}:
             o_wait += {waits}
-            o_mem += k - {minus}
+            o_mem += k - ({waits})
         else:
             o_wait += k
         o_base += base
@@ -598,7 +592,7 @@ def placed_count(waits: str, tell: bool = False) -> str:
             model._calls = 0
             {tell}
             model._prune()
-        """, waits=waits, minus=waits.replace(" + ", " - "), tell="@tell_model()" if tell else "")
+        """, waits=waits, tell="@tell_model()" if tell else "")
 
 
 @_piece
@@ -910,7 +904,7 @@ def _timed(self, limit: int) -> None:
     firmware's device accesses and EPROM constants no longer take two trips to the model.
 
     SLOTS_IN_LOOP: a delayed branch's slots run in the outer path, counted down there
-    (resume_t, slot_countdown), not one `_step` each."""
+    (resume, slot_countdown), not one `_step` each."""
     @enter()
     model = self._timing
     cost = model.cost
@@ -956,8 +950,9 @@ def _timed(self, limit: int) -> None:
     fetch_only = self.place_fetch_only and use_steady
     place_fetch = model.place_fetch
     prune_mask = PRUNE_EVERY - 1
-    # AFTER_READ: pr >= 0 the last bus cycle of an external read just placed (the next
-    # instruction's fetch waits for it); o_*: the instructions placed after one, and causes
+    # AFTER_READ: pr >= 0 the last bus cycle of an external read or write just placed (the
+    # next instruction's fetch waits for it; pg the cycles free before it); o_*: the
+    # instructions the loop placed for the model, and their causes
     after_read = self.after_read and lazy
     # SLOTS_IN_LOOP: dl the delayed branch's slots still to run here (dnew: the branch
     # itself is the instruction being finished)

@@ -751,23 +751,25 @@ class CPU:
             if nxt <= self.cycles:
                 self._fire_due()
                 continue
-            self._check_interrupts()
-            if self.halt_pending:
-                continue
-            if self.cycles >= end:
-                return None
-            if self.idle:
-                target = min(nxt, end)
-                if target >= NEVER:
-                    return self._halt("idle", "IDLE with nothing left to wake it")
-                self.cycles = target
-                sched.now = target
-                continue
-            limit = min(nxt, end)
-            self._run_end = end
-            if len(self._runs) > RUNS_PENDING:
-                self._fold_runs()           # (any time will do: a bound on what waits)
             try:
+                # (an interrupt's PC push or vector read that meets a bus error halts the run
+                # as an instruction's access does, and as the compiled core does)
+                self._check_interrupts()
+                if self.halt_pending:
+                    continue
+                if self.cycles >= end:
+                    return None
+                if self.idle:
+                    target = min(nxt, end)
+                    if target >= NEVER:
+                        return self._halt("idle", "IDLE with nothing left to wake it")
+                    self.cycles = target
+                    sched.now = target
+                    continue
+                limit = min(nxt, end)
+                self._run_end = end
+                if len(self._runs) > RUNS_PENDING:
+                    self._fold_runs()           # (any time will do: a bound on what waits)
                 if self._rpts and self._rpts_nops(limit):
                     pass
                 elif self._delay or self._rpts or self._observers or self.lowpower or \

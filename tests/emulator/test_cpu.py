@@ -912,3 +912,38 @@ def test_a_second_cpu_compiles_no_handler_the_first_compiled(monkeypatch, timing
     assert len(compiled) == n
     assert [lo(second, r) for r in ("r0", "ar1", "st")] == [lo(first, r) for r in ("r0", "ar1", "st")]
     assert second.cycles == first.cycles
+
+
+@pytest.mark.parametrize("core", ["python", "c"])
+def test_interrupt_entry_meeting_a_bus_error_halts_the_run(core):
+    """Timer 0's interrupt with SP in no memory (a bus that refuses unmapped accesses): the PC
+    push at SP + 1 (SPRU031 7.6: SP incremented, then the PC stored) is a bus error, and the run
+    halts with it as an instruction's access would (not an exception out of run()), on both
+    cores alike."""
+    from emulator import ccore
+    from emulator.bus import Bus
+    from emulator.core import make_cpu
+    from emulator.onchip import T_CLKSRC, T_GO, T_HLD, TIMER_BASES
+    from emulator.sched import Scheduler
+    if core == "c" and ccore.extension() is None:
+        pytest.skip(f"compiled core: {ccore.unavailable_reason()}")
+    res = assemble(textwrap.dedent("""
+            .text
+    start:  nop
+    loop:   br loop
+    isr:    reti
+    """), "t.asm", sections=SECTIONS)
+    bus = Bus(unmapped="error")
+    cpu = make_cpu(bus, Scheduler(16_666_666), core=core)
+    bus.map(0, 0xFFF, None, "ram")
+    load_into(bus, res.image)
+    cpu.reset()
+    cpu.pc = res.image.symbols["start"].value
+    bus.poke(9, res.image.symbols["isr"].value)              # TINT0's vector
+    cpu.set_reg("sp", 0x5000)
+    cpu.set_reg("ie", 0x100)                                 # ETINT0
+    cpu.set_reg("st", cpu.reg("st") | ST_GIE)
+    bus.write(TIMER_BASES[0] + 8, 23)                        # period
+    bus.write(TIMER_BASES[0], T_GO | T_HLD | T_CLKSRC)
+    assert cpu.run(10_000) == "bus-error"
+    assert cpu.last_halt[1] == "unmapped write at 0x005001 (PC 0x000041)"

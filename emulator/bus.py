@@ -34,8 +34,10 @@ PERIPH_START, PERIPH_END = 0x808000, 0x8097FF     # peripheral bus (memory-mappe
 RAM0_START, RAM0_END = 0x809800, 0x809BFF         # internal RAM block 0 (1K words)
 RAM1_START, RAM1_END = 0x809C00, 0x809FFF         # internal RAM block 1 (1K words)
 
-#: device addresses whose region read/write remember (a board has a few dozen; our choice)
-DEVICE_ADDRESSES_KEPT = 4096
+#: addresses whose region read/write remember (a board's devices are a few dozen, and the
+#: words the CPU reaches through read/write rather than its page tables - the interrupt
+#: vectors, the stack under an interrupt - a few more; our choice)
+REGION_ADDRESSES_KEPT = 4096
 UNMAPPED_POLICIES = ("error", "warn", "ignore")
 #: default policy for accesses that hit no region (named setting)
 DEFAULT_UNMAPPED = "error"
@@ -105,7 +107,7 @@ class Bus:
     #: not machine state (emulator/snapshot.py): the compiled instructions (dropped for a page
     #: whose words a restore changed), the debugger's observer, the fast page tables (made
     #: again from the pages and regions)
-    _SNAPSHOT_SKIP = ("code_cache", "observer", "rpages", "wpages", "_device_at")
+    _SNAPSHOT_SKIP = ("code_cache", "observer", "rpages", "wpages", "_region_at_address")
 
     def __init__(self, unmapped: str = DEFAULT_UNMAPPED):
         if unmapped not in UNMAPPED_POLICIES:
@@ -113,10 +115,10 @@ class Bus:
         self.unmapped = unmapped
         self.regions: list[Region] = []
         self._starts: list[int] = []
-        #: devices' regions by the addresses read or written there (read/write: a dict lookup
-        #: instead of region_at's search; emptied when a region is mapped or a snapshot is put
-        #: back; at most DEVICE_ADDRESSES_KEPT)
-        self._device_at: dict[int, Region] = {}
+        #: regions by the addresses read or written there (read/write: a dict lookup instead
+        #: of region_at's search; emptied when a region is mapped or a snapshot is put back; at
+        #: most REGION_ADDRESSES_KEPT)
+        self._region_at_address: dict[int, Region] = {}
         self._pages: dict[int, list[int]] = {}        # page number -> storage (plain memory)
         self.rpages: list = [None] * NUM_PAGES        # hot path: readable whole pages
         self.wpages: list = [None] * NUM_PAGES        # hot path: writable whole pages
@@ -160,7 +162,7 @@ class Bus:
         i = bisect.bisect_left(self._starts, start)
         self._starts.insert(i, start)
         self.regions.insert(i, region)
-        self._device_at.clear()
+        self._region_at_address.clear()
         if self.backend is not None:
             self.backend.map_region(region)
             if init:
@@ -180,7 +182,7 @@ class Bus:
     def _snapshot_restored(self, changed: set[int]) -> None:
         """emulator/snapshot.py put words back: the compiled instructions of every page whose
         words changed (by the container's id), or that is gone, are compiled again."""
-        self._device_at.clear()
+        self._region_at_address.clear()
         live = {p for p, page in self._pages.items() if id(page) not in changed}
         for a in [a for a in self.code_cache if (a >> PAGE_BITS) not in live]:
             del self.code_cache[a]
@@ -285,18 +287,17 @@ class Bus:
                 self.on_report(msg)
 
     def _region_of(self, a: int) -> Region | None:
-        """region_at(a), remembered for a device's address (read and write)."""
+        """region_at(a), remembered for the address (read and write)."""
         r = self.region_at(a)
-        if r is not None and r.device is not None and \
-                len(self._device_at) < DEVICE_ADDRESSES_KEPT:
-            self._device_at[a] = r
+        if r is not None and len(self._region_at_address) < REGION_ADDRESSES_KEPT:
+            self._region_at_address[a] = r
         return r
 
     def read(self, a: int) -> int:
         a &= ADDRESS_MASK
         if self.backend is not None:
             return self.backend.bus_read(a)
-        r = self._device_at.get(a)
+        r = self._region_at_address.get(a)
         if r is None:
             r = self._region_of(a)
         if r is None:
@@ -317,7 +318,7 @@ class Bus:
         if self.backend is not None:
             self.backend.bus_write(a, value)
             return
-        r = self._device_at.get(a)
+        r = self._region_at_address.get(a)
         if r is None:
             r = self._region_of(a)
         if self.observer is not None:

@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 from .bus import (PERIPH_END, PERIPH_START, RAM0_END, RAM0_START, RAM1_END, RAM1_START)
+from .isa import REG_IE, REG_IF
 
 M32 = 0xFFFFFFFF
 
@@ -314,9 +315,10 @@ class Dma:
     def interrupt_seen(self, bit: int) -> bool:
         """The CPU's interrupt `bit` was flagged; returns True if the DMA took it as its
         synchronisation event (then, with DMA_SYNC_CLEARS_IF, it is not left for the CPU)."""
+        if not self.waiting or not self.running:
+            return False
         cpu = self.chip.cpu
-        from .isa import REG_IE
-        if not self.waiting or not self.running or not cpu.r[REG_IE] >> (DMA_IE_SHIFT + bit) & 1:
+        if not cpu.r[REG_IE] >> (DMA_IE_SHIFT + bit) & 1:
             return False
         self.granted |= self.waiting
         self.waiting = 0
@@ -330,7 +332,6 @@ class Dma:
             self.granted &= ~which
             return True
         cpu = self.chip.cpu
-        from .isa import REG_IE, REG_IF
         pend = cpu.r[REG_IF] & (cpu.r[REG_IE] >> DMA_IE_SHIFT) & 0x7FF
         if pend:
             bit = (pend & -pend).bit_length() - 1

@@ -166,12 +166,13 @@ class Ad1671:
         #: (start cycle, input, volts sampled, word, otr) of every conversion, for reports
         self.log: list[tuple[int, int, float, int, bool]] = []
         self._dav_line = None
+        self._dav_name = f"{self.name}.dav"
         self._set_dav_line()
 
     def _set_dav_line(self) -> None:
         if self._dav_line is not self.dav:
             self._dav_line = self.dav
-            self.ctx.set_line(f"{self.name}.dav", self.dav)
+            self.ctx.set_line(self._dav_name, self.dav)
 
     # -- bus side -------------------------------------------------------------------------------
     def read(self, addr: int) -> int:

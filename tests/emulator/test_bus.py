@@ -75,7 +75,7 @@ def test_device_region_and_observer():
 def test_device_addresses_remembered_within_bound_and_forgotten_by_a_restore(monkeypatch):
     from emulator import bus as bus_mod
     from emulator import snapshot
-    monkeypatch.setattr(bus_mod, "DEVICE_ADDRESSES_KEPT", 2)
+    monkeypatch.setattr(bus_mod, "REGION_ADDRESSES_KEPT", 2)
     bus = Bus(unmapped="ignore")
     a, b = Dev(), Dev()
     bus.map(0x400000, 0x40000F, a, "a")
@@ -86,12 +86,24 @@ def test_device_addresses_remembered_within_bound_and_forgotten_by_a_restore(mon
         bus.write(k, k & 0xFF)
     assert [e[1] for e in a.log] == list(range(0x400000, 0x400010))
     assert [e[1] for e in b.log] == [0x400011] + list(range(0x400010, 0x400020))
-    assert sorted(bus._device_at) == [0x400000, 0x400011]
+    assert sorted(bus._region_at_address) == [0x400000, 0x400011]
     bus.read(0x400011)
     snapshot.restore(before)
     # b is not on the restored bus: the address is unmapped again, not b's
     assert bus.read(0x400011) == 0 and b.log[-1] == ("r", 0x400011)
     assert bus.read(0x400001) == 0x1234 and a.log[-1] == ("r", 0x400001)
+
+
+def test_memory_addresses_remembered_too_and_forgotten_by_a_map():
+    bus = Bus(unmapped="ignore")
+    bus.map(0x1000, 0x13FF, None, "ram")
+    bus.write(0x1234, 7)
+    assert bus.read(0x1234) == 7 and bus.read(0x5000) == 0
+    assert bus._region_at_address == {0x1234: bus.region_at(0x1234)}     # (not the unmapped one)
+    bus.map(0x5000, 0x53FF, None, "more")
+    assert bus._region_at_address == {}
+    bus.write(0x5000, 9)
+    assert bus.read(0x5000) == 9
 
 
 def test_flat_ram_fills_gaps_lazily():

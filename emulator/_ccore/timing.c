@@ -455,7 +455,9 @@ static inline __attribute__((always_inline)) int64_t timing_steady(
     return -1;
 #endif
     int was_clear = t->ext_hw < fs;
-    t->ext_hw = fs + w;
+    /* (a high-water mark: without t->steady an access may hold the bus beyond this fetch, an
+     * external write at zero wait states, whose slots come after the next two fetches) */
+    if (fs + w > t->ext_hw) t->ext_hw = fs + w;
     t->steady = (steady || (was_clear && !t->dma_used)) && (base == 1 || flush);
     if (record) {
         if (-2 < t->min_lookback) t->min_lookback = -2;    /* fs - ee */

@@ -9,7 +9,7 @@ memory, ST (flags, OVM, RM, the cache bits, GIE), IE and IF start random, the ve
 the code, and timer 0 runs on some streams, so delayed branches, repeats, interrupts (entry and
 RETI), traps, IDLE and the illegal/SWI halts all occur.  The run alternates between no timing
 model, the model on ideal memory, and the model with the code on the external bus with wait
-states.  The Python core is the reference; its fast loops are compared too (a whole stream run
+states and without (where an external write's bus cycles come after the next two fetches).  The Python core is the reference; its fast loops are compared too (a whole stream run
 without stepping gives the same final state).
 """
 import os
@@ -102,9 +102,10 @@ _FORM_OF = {}
 
 def stream_machine(code: list[int], n: int, timing: int, core: str):
     """A bare machine of `core` (timing 0: none, 1: the model, 2: the model and code in external
-    memory with 3 wait states) with `code` at CODE, AR0-AR7 into RAM block 0 and R0-R7 drawn from
+    memory with 3 wait states, 3: with none) with `code` at CODE, AR0-AR7 into RAM block 0 and R0-R7 drawn from
     seed n, SP in RAM block 1: where a random stream starts."""
-    kw = dict(external=True, wait_states=3) if timing == 2 else {}
+    kw = dict(external=True, wait_states=3) if timing == 2 else \
+        dict(external=True, wait_states=0) if timing == 3 else {}
     bus, sched, cpu = build_bare(timing=timing > 0, core=core, **kw)
     bare_reset(cpu)
     for k, w in enumerate(code):
@@ -157,6 +158,8 @@ class Pair:
             kw = {}
             if timing == 2:
                 kw = dict(external=True, wait_states=2)
+            elif timing == 3:
+                kw = dict(external=True, wait_states=0)
             bus, sched, cpu = build_bare(timing=timing > 0, core=core, **kw)
             if timing:
                 cpu.timing = TimingModel(TimingSettings())
@@ -186,12 +189,12 @@ def state(cpu):
 
 def test_lockstep_random_streams():
     rng = random.Random(0x31C)
-    pairs = [Pair(0), Pair(1), Pair(2)]
+    pairs = [Pair(0), Pair(1), Pair(2), Pair(3)]
     seen_forms = set()
     steps = 0
     halts = {}
     for n in range(STREAMS):
-        pair = pairs[n % 3]
+        pair = pairs[n % len(pairs)]
         code = [pick_word(rng) for _ in range(STEPS)]
         isr = [pick_word(rng) for _ in range(6)] + [0x78000000]        # ... RETI
         data = [(address(rng), rng.getrandbits(32)) for _ in range(8)]
@@ -278,7 +281,7 @@ def test_lockstep_random_streams():
         assert halts.get("idle", 0) and halts.get("swi", 0), halts
 
 
-@pytest.mark.parametrize("timing", [0, 1, 2])
+@pytest.mark.parametrize("timing", [0, 1, 2, 3])
 def test_fast_loops_agree(timing):
     """Whole streams run without stepping (the Python core's fast/timed loops) end in the same
     state on both cores."""

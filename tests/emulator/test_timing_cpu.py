@@ -56,6 +56,45 @@ def test_external_code_with_wait_states():
     assert cpu.timing.totals["wait"] == 10 and cpu.timing.totals["base"] == 5
 
 
+@pytest.mark.parametrize("core", ["python", "c"])
+@pytest.mark.parametrize("store", ["sti", "stf", "stii"])
+@pytest.mark.parametrize("whole", [True, False])
+def test_zero_wait_external_write_delays_the_third_fetch_after_it(core, store, whole):
+    """Code and data in external memory with 0 wait states: each instruction's fetch holds the
+    bus 1 cycle, so straight-line code costs 1 a cycle, instruction k fetched at k - 2 (D k - 1,
+    R k, E k + 1).  The store (k = 3) writes at its E, 4, and holds the bus 2 cycles, 4 and 5
+    (memory.external_write); the next two instructions were fetched at 2 and 3, before it; the
+    third (k = 6) would fetch at 4 and waits for 6 (memory.fetch_vs_data): D 7, R 8, E 9, +2
+    cycles; the rest follow at 1 each.  E after each instruction: 1 2 3 4 5 6 9 10 11 12 (the
+    IDLE).  Stepped and run whole, on both cores."""
+    from emulator import ccore
+    if core == "c" and ccore.extension() is None:
+        pytest.skip(f"compiled core: {ccore.unavailable_reason()}")
+    src = f""" .text
+start:  ldi 0, r0
+        ldi 1, r1
+        ldi 2, r2
+        {store} r1, @0x2000
+        addi 1, r0
+        addi 1, r0
+        addi 1, r0
+        addi 1, r0
+        addi 1, r0
+        idle
+"""
+    cpu, _ = machine(src, external=True, wait_states=0, core=core)
+    if whole:
+        assert cpu.run(100_000) == "idle"
+        assert cpu.cycles == 12
+    else:
+        ends = []
+        for _ in range(10):
+            cpu.step()
+            ends.append(cpu.cycles)
+        assert ends == [1, 2, 3, 4, 5, 6, 9, 10, 11, 12]
+    assert cpu.timing.totals["memory"] == 2 and cpu.timing.totals["wait"] == 0
+
+
 def test_reset_bus_control_gives_seven_wait_states():
     """Without the bare runner's SWW = 00 (a plain CPU reset: 0x808064 = 0x10F8, SWW 11, WTCNT 7,
     SPRU031 9) an external zero-wait region still takes max(7, 0) = 7 wait states per fetch:

@@ -767,6 +767,11 @@ class CPU:
                     sched.now = target
                     continue
                 limit = min(nxt, end)
+                if self.cycles >= limit:
+                    # the interrupt entry reached the next event's cycle: it fires before the
+                    # next instruction starts (as the hot loops' limit makes them wait for it;
+                    # _step and the RPTS batch look at no limit)
+                    continue
                 self._run_end = end
                 if len(self._runs) > RUNS_PENDING:
                     self._fold_runs()           # (any time will do: a bound on what waits)

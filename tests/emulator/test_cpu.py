@@ -947,3 +947,39 @@ def test_interrupt_entry_meeting_a_bus_error_halts_the_run(core):
     bus.write(TIMER_BASES[0], T_GO | T_HLD | T_CLKSRC)
     assert cpu.run(10_000) == "bus-error"
     assert cpu.last_halt[1] == "unmapped write at 0x005001 (PC 0x000041)"
+
+
+@pytest.mark.parametrize("core,observed", [("python", True), ("python", False), ("c", True),
+                                           ("c", False)])
+def test_event_at_the_end_of_an_interrupt_entry_fires_before_the_isr(core, observed):
+    """TINT0 requested at cycle 16 (GIE off) and again at 32.  GIE is set by the instruction
+    ending at 28 (LDI 1 + 26 NOPs + OR), the interrupt is taken there and its entry (4 cycles,
+    emulator.cpu.INTERRUPT_ENTRY_CYCLES, IF's bit cleared) ends at 32, where the second request
+    is due: it fires before the ISR's first instruction, which reads IF = 0x100.  The same when
+    an observer makes every instruction a single step (the debugger's, the trace's way)."""
+    from emulator import ccore
+    if core == "c" and ccore.extension() is None:
+        pytest.skip(f"compiled core: {ccore.unavailable_reason()}")
+    res = assemble(textwrap.dedent(VECTORS + """
+        .text
+    start:  ldi 100h, ie
+    """ + "        nop\n" * 26 + """
+            or 2000h, st
+    loop:   br loop
+    isr:    ldi if, r1
+            ldi 0, ie
+            reti
+    trap5:  idle
+    """), "t.asm", sections=SECTIONS)
+    assert not res.errors, res.errors
+    bus, sched, cpu = build_bare(core=core)
+    load_into(bus, res.image)
+    cpu.reset()
+    cpu.pc = res.image.symbols["start"].value
+    cpu.set_reg("sp", 0x809900)
+    if observed:
+        cpu.observe(lambda *info: None)
+    cpu.sched.at(16, cpu.request_interrupt, 8)
+    cpu.sched.at(32, cpu.request_interrupt, 8)
+    cpu.run(60)
+    assert lo(cpu, "r1") == 0x100

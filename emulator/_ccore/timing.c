@@ -36,8 +36,10 @@ static inline __attribute__((always_inline)) void busy_clear(Timing *t, size_t i
 }
 _Static_assert(NRES == 5, "busy_clear clears the five busy timelines");
 
-static void timing_window_move(Timing *t) {
-    int64_t want = (t->ee - TL_SIZE / 2) & ~(int64_t)(TL_CHUNK - 1);
+/* the window moved up to be centred on cycle c (the pipeline's ee, or the DMA's present while
+ * the CPU idles: timing_dma_access) */
+static void timing_window_move_to(Timing *t, int64_t c) {
+    int64_t want = (c - TL_SIZE / 2) & ~(int64_t)(TL_CHUNK - 1);
     if (want <= t->lo) return;
     if (want - t->lo >= TL_SIZE) {
         for (int r = 0; r < NRES; r++) { tl_clear(&t->busy[r]); if (t->dma_used) tl_clear(&t->dma[r]); }
@@ -51,6 +53,8 @@ static void timing_window_move(Timing *t) {
     }
     t->lo = want;
 }
+
+static void timing_window_move(Timing *t) { timing_window_move_to(t, t->ee); }
 
 static int combine_wait(int sww, int wtcnt, int rdy, int active_low) {
     if (sww == 0) return rdy;
@@ -869,6 +873,11 @@ static int64_t timing_dma_access(Timing *t, uint32_t address, int is_read, int64
         dur = 1;
     }
     timing_window(t);
+    /* the DMA goes on while the CPU idles, its pipeline (which the window follows) left where it
+     * stopped: the window follows the DMA's own accesses then, so that they never wrap the rings
+     * onto earlier cycles (the CPU syncs to its present, at or after this cycle, before it places
+     * anything again: what lies below the window then is behind every later placement) */
+    if (cycle >= t->lo + TL_SIZE / 2 + TL_CHUNK) timing_window_move_to(t, cycle);
     if (cycle - t->ee < t->min_lookback) t->min_lookback = cycle - t->ee;
     int64_t s = alloc_slots(t, res, cycle, dur);
     t->dma_delay = 0;

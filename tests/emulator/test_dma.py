@@ -246,3 +246,54 @@ l: ldi @2000h, r0
                     [dict(b) for b in t._dma]))
     assert out[0][1].get("dma", 0) > 0
     assert out[0] == out[1]
+
+
+_IDLE_DMA = r'''
+import json, sys
+from emulator.asm import assemble
+from emulator.onchip import (DMA_CONTROL, DMA_COUNT, DMA_DEST, DMA_INCDST, DMA_RUN,
+                             DMA_SOURCE)
+from emulator.run import bare_reset, build_bare, load_into
+res = assemble(" .text\nstart: idle\n", "t.asm", sections={".text": 0x100})
+bus, sched, cpu = build_bare(timing=True, external=True, wait_states=2, core=sys.argv[1])
+load_into(bus, res.image)
+bare_reset(cpu)
+cpu.pc = 0x100
+cpu.set_reg("ie", 1 << 10)                 # EDINT (no TCINT: it never comes)
+p = cpu.periph
+p.write(DMA_SOURCE, 0x3000)
+p.write(DMA_DEST, 0x4000)
+p.write(DMA_COUNT, 5)
+p.write(DMA_CONTROL, DMA_INCDST | DMA_RUN)
+reason = cpu.run(20_000)
+print(json.dumps([reason, cpu.cycles, cpu.instructions, p.read(DMA_DEST), p.read(DMA_COUNT),
+                  dict(cpu.timing.totals)]))
+'''
+
+
+def test_dma_goes_on_while_the_cpu_idles_long():
+    """Timing model on, flat memory external with 2 wait states, the CPU in IDLE for 20,000
+    cycles (ten times the compiled core's timeline ring) while the DMA moves words from one
+    external address to the next ones without TC (the counter wraps, it keeps going): each
+    transfer holds the bus 1 + 2 cycles to read and 2 + 2 to write, 7, and the registers move at
+    a transfer's first cycle: transfer k starts by cycle 7k + 1, so at most 20,000 / 7 + 1 =
+    2,858 have started (a few fewer if the IDLE's fetch delays the first).  Both cores
+    give the same state and totals, and each finishes (each runs in a process of its own with a
+    time limit: the compiled core once searched the ring for free slots for ever)."""
+    import json
+    import subprocess
+    import sys
+    from emulator import ccore
+    cores = ["python"] + (["c"] if ccore.extension() is not None else [])
+    out = []
+    for core in cores:
+        done = subprocess.run([sys.executable, "-c", _IDLE_DMA, core], capture_output=True,
+                              text=True, timeout=120)
+        assert done.returncode == 0, done.stderr[-2000:]
+        out.append(json.loads(done.stdout))
+    reason, cycles, instructions, dest, count, totals = out[0]
+    assert (reason, cycles, instructions) == (None, 20_000, 1)
+    moved = dest - 0x4000
+    assert 2_850 <= moved <= 2_858
+    assert count == (5 - moved) & 0xFFFFFFFF
+    assert all(o == out[0] for o in out[1:])

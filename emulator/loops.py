@@ -40,7 +40,10 @@ RC_SIGN = 0x80000000
 CONSTANTS = {"REG_ST": str(REG_ST), "REG_RS": str(REG_RS), "REG_RE": str(REG_RE),
              "REG_IF": str(REG_IF),
              "REG_RC": str(REG_RC), "ST_RM": hex(ST_RM), "ADDRESS_MASK": hex(ADDRESS_MASK),
-             "WORD_MASK": hex(WORD_MASK), "RC_SIGN": hex(RC_SIGN)}
+             "WORD_MASK": hex(WORD_MASK), "RC_SIGN": hex(RC_SIGN),
+             # the timed loop's lz when no bus cycles are pending (LAZY_STEADY): below every
+             # cycle (a run's first fetch starts at cycle -2)
+             "NOT_PENDING": str(-(1 << 40))}
 
 _PIECES = {}
 
@@ -448,12 +451,12 @@ def tell_model(guard: bool = True, reset: bool = True) -> str:
         ext.update(fromkeys(range(lz, ld), 1))
         @stages(d="ld", e="ld + 2", ee="lee")
         {reset}
-        """, reset="lz = -1" if reset else "")
-    return "if lz >= 0:\n" + textwrap.indent(body, "    ") if guard else body
+        """, reset="lz = $NOT_PENDING" if reset else "")
+    return "if lz != $NOT_PENDING:\n" + textwrap.indent(body, "    ") if guard else body
 
 
 @_piece
-def pend(at: str, test: str = "lz < 0") -> str:
+def pend(at: str, test: str = "lz == $NOT_PENDING") -> str:
     """LAZY_STEADY: a fetch's bus cycles from `at` on join the pending ones (lz .. ld - 1) when
     they follow them, else those are told first (`test`: none are pending)."""
     return _fill("""
@@ -927,11 +930,12 @@ def _timed(self, limit: int) -> None:
     n_other = 0                 # instructions timed by the model
     n_flush = 0                 # flushing instructions charged here (their branch cycles)
     s_n = s_base = s_branch = s_wait = 0     # the steady path's instructions and causes
-    # the steady path's lazy model state (LAZY_STEADY): lz >= 0 while the model has not been
-    # told yet of the external bus cycles lz .. ld - 1 the fetches took and of the last
-    # steady instruction's stages (D at ld, R at ld + 1, E at ld + 2, ends at lee)
+    # the steady path's lazy model state (LAZY_STEADY): lz is not NOT_PENDING while the model
+    # has not been told yet of the external bus cycles lz .. ld - 1 the fetches took and of
+    # the last steady instruction's stages (D at ld, R at ld + 1, E at ld + 2, ends at lee)
     lazy = self.lazy_steady
-    lz = ld = lee = -1
+    lz = $NOT_PENDING
+    ld = lee = -1
     fromkeys = dict.fromkeys
     if model._ee != cyc:
         model.sync(cyc)
@@ -993,7 +997,7 @@ def _timed(self, limit: int) -> None:
                 self._fast_mode = False
                 # the pending bus cycles end where this instruction's fetch starts (each
                 # instruction placed here keeps it so: see the flush below)
-                fresh = lz < 0
+                fresh = lz == $NOT_PENDING
                 @pend(at="cyc - 2", test="fresh")
                 n0 = s_n
                 lim0 = lim[0]       # lim[0] (set again below where it changes), or 0: stop
@@ -1056,7 +1060,7 @@ def _timed(self, limit: int) -> None:
                     if not steady:
                         break
                 if fresh and s_n == n0:
-                    lz = -1                 # none placed: nothing pending
+                    lz = $NOT_PENDING       # none placed: nothing pending
                 if pnpc == -1:
                     continue
             if pnpc != -3:

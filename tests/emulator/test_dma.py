@@ -297,3 +297,28 @@ def test_dma_goes_on_while_the_cpu_idles_long():
     assert 2_850 <= moved <= 2_858
     assert count == (5 - moved) & 0xFFFFFFFF
     assert all(o == out[0] for o in out[1:])
+
+
+def test_dma_at_the_start_of_a_timed_run_waits_for_the_first_fetch():
+    """Code in external flat memory with 3 wait states, the DMA started at cycle 0 (one word
+    from external memory into RAM1).  The first NOP's fetch holds the bus -2 .. 1 (1 + 3
+    cycles; D 2, R 3, E 4).  The DMA's first transfer is due at 1 and runs at the instruction
+    boundary, 4: its read wants 1 + 3 bus cycles from 1, finds -2 .. 1 taken and takes 2 .. 5.
+    The second NOP's fetch would start at 2 (when the first entered D) and waits for 6: 6 .. 9,
+    D 10, R 11, E 12 (4 cycles of cause "dma").  The same run whole, stepped, and on both
+    cores (the timed loop once left the first fetch's bus cycles out of the model: a run's first
+    fetch starts at cycle -2, which its "nothing pending" mark took for none)."""
+    from emulator import ccore
+    src = " .text\nstart:\n nop\n nop\n nop\n idle\n"
+    cores = ["python"] + (["c"] if ccore.extension() is not None else [])
+    for core in cores:
+        for stepped in (False, True):
+            cpu = machine(True, src, external=True, wait_states=3, core=core)
+            program(cpu, DMA_TC | DMA_RUN, 1, src=0x3000, dst=DST)
+            if stepped:
+                cpu.step()
+                cpu.step()
+            else:
+                cpu.run(5)
+            assert (cpu.instructions, cpu.cycles) == (2, 12), (core, stepped)
+            assert cpu.timing.totals["dma"] == 4, (core, stepped)

@@ -405,6 +405,33 @@ static PyObject *PyMachine_timing_state(PyMachine *self, PyObject *noargs) {
                          "c_predecoded", m->c_predecoded);
 }
 
+/* timeline(res, start, n): the timing model's slot counts of resource res (emulator.timing
+ * RES_*) for the cycles start .. start + n - 1 as (busy, dma) lists; None for a cycle outside
+ * the rings' window (what the Python model's _busy and _dma dicts hold, for tests) */
+static PyObject *PyMachine_timeline(PyMachine *self, PyObject *args) {
+    SELF_M;
+    int res, n;
+    long long start;
+    if (!PyArg_ParseTuple(args, "iLi", &res, &start, &n)) return NULL;
+    if (res < 0 || res >= NRES || n < 0 || n > TL_SIZE) {
+        PyErr_SetString(PyExc_ValueError, "timeline: resource or count out of range");
+        return NULL;
+    }
+    Timing *t = &m->t;
+    PyObject *busy = PyList_New(n), *dma = PyList_New(n);
+    if (!busy || !dma) { Py_XDECREF(busy); Py_XDECREF(dma); return NULL; }
+    for (int i = 0; i < n; i++) {
+        int64_t c = start + i;
+        int in = c >= t->lo && c < t->lo + TL_SIZE;
+        size_t k = (size_t)c & (TL_SIZE - 1);
+        PyObject *b = in ? PyLong_FromLong(t->busy[res].cnt[k]) : (Py_INCREF(Py_None), Py_None);
+        PyObject *d = in ? PyLong_FromLong(t->dma[res].cnt[k]) : (Py_INCREF(Py_None), Py_None);
+        PyList_SET_ITEM(busy, i, b);
+        PyList_SET_ITEM(dma, i, d);
+    }
+    return Py_BuildValue("(NN)", busy, dma);
+}
+
 /* the count of steady_run's device-access placements from the steady shape (set_flag
  * "steady_ext"); kept out of timing_state, which is the same with it on and off */
 static PyObject *PyMachine_steady_ext_taken(PyMachine *self, PyObject *noargs) {
@@ -1139,6 +1166,7 @@ static PyMethodDef PyMachine_methods[] = {
     {"timing_totals", (PyCFunction)PyMachine_timing_totals, METH_NOARGS, NULL},
     {"last_causes", (PyCFunction)PyMachine_last_causes, METH_NOARGS, NULL},
     {"timing_state", (PyCFunction)PyMachine_timing_state, METH_NOARGS, NULL},
+    {"timeline", (PyCFunction)PyMachine_timeline, METH_VARARGS, NULL},
     {"steady_ext_taken", (PyCFunction)PyMachine_steady_ext_taken, METH_NOARGS, NULL},
     {"entry_place_taken", (PyCFunction)PyMachine_entry_place_taken, METH_NOARGS, NULL},
     {"reports", (PyCFunction)PyMachine_reports, METH_NOARGS, NULL},

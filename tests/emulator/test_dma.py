@@ -322,3 +322,12 @@ def test_dma_at_the_start_of_a_timed_run_waits_for_the_first_fetch():
                 cpu.run(5)
             assert (cpu.instructions, cpu.cycles) == (2, 12), (core, stepped)
             assert cpu.timing.totals["dma"] == 4, (core, stepped)
+            # the bus cycles -2 .. 9 by owner: the DMA's read 2 .. 5, the CPU's fetches around
+            if core == "python":
+                from emulator.timing import RES_EXT
+                busy = [cpu.timing._busy[RES_EXT].get(k, 0) for k in range(-2, 10)]
+                dma = [cpu.timing._dma[RES_EXT].get(k, 0) for k in range(-2, 10)]
+            else:
+                busy, dma = cpu.m.timeline(0, -2, 12)          # (RES_EXT)
+            assert dma == [0] * 4 + [1] * 4 + [0] * 4, (core, stepped)
+            assert busy == [1] * 12, (core, stepped)

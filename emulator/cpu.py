@@ -723,11 +723,11 @@ class CPU:
     def step(self):
         """Execute one instruction (taking a pending interrupt first, as the hardware would);
         returns a halt reason or None."""
-        self._fire_due()
-        self._check_interrupts()
-        if self.idle:
-            return None
         try:
+            self._fire_due()
+            self._check_interrupts()
+            if self.idle:
+                return None
             reason = self._step()
             if self._idle_at is not None:
                 self._log_idle()
@@ -748,12 +748,13 @@ class CPU:
             if self.halt_pending:
                 return self._halt(*self.halt_pending)
             nxt = sched.next_cycle()
-            if nxt <= self.cycles:
-                self._fire_due()
-                continue
             try:
-                # (an interrupt's PC push or vector read that meets a bus error halts the run
-                # as an instruction's access does, and as the compiled core does)
+                # (a device event's access, a DMA transfer's, or an interrupt's PC push or
+                # vector read that meets a bus error halts the run as an instruction's access
+                # does, and as the compiled core does)
+                if nxt <= self.cycles:
+                    self._fire_due()
+                    continue
                 self._check_interrupts()
                 if self.halt_pending:
                     continue

@@ -914,43 +914,53 @@ def test_a_second_cpu_compiles_no_handler_the_first_compiled(monkeypatch, timing
     assert second.cycles == first.cycles
 
 
-@pytest.mark.parametrize("core", ["python", "c"])
-@pytest.mark.parametrize("stepped", [False, True])
-def test_interrupt_entry_meeting_a_bus_error_halts_the_run(core, stepped):
-    """Timer 0's interrupt with SP in no memory (a bus that refuses unmapped accesses): the PC
-    push at SP + 1 (SPRU031 7.6: SP incremented, then the PC stored) is a bus error, and the run
-    halts with it as an instruction's access would (not an exception out of run()), on both
-    cores alike."""
+def _strict_machine(core, src):
+    """`src` at .text on a bus that refuses unmapped accesses, with RAM at 0 .. 0xFFF only, on
+    `core` (skipped when the compiled one is not built)."""
     from emulator import ccore
     from emulator.bus import Bus
     from emulator.core import make_cpu
-    from emulator.onchip import T_CLKSRC, T_GO, T_HLD, TIMER_BASES
     from emulator.sched import Scheduler
     if core == "c" and ccore.extension() is None:
         pytest.skip(f"compiled core: {ccore.unavailable_reason()}")
-    res = assemble(textwrap.dedent("""
-            .text
-    start:  nop
-    loop:   br loop
-    isr:    reti
-    """), "t.asm", sections=SECTIONS)
+    res = assemble(textwrap.dedent(src), "t.asm", sections=SECTIONS)
     bus = Bus(unmapped="error")
     cpu = make_cpu(bus, Scheduler(16_666_666), core=core)
     bus.map(0, 0xFFF, None, "ram")
     load_into(bus, res.image)
     cpu.reset()
     cpu.pc = res.image.symbols["start"].value
-    bus.poke(9, res.image.symbols["isr"].value)              # TINT0's vector
+    return bus, cpu, res.image.symbols
+
+
+def _halts_with_a_bus_error(cpu, stepped, steps):
+    if stepped:
+        assert "bus-error" in [cpu.step() for _ in range(steps)]
+    else:
+        assert cpu.run(10_000) == "bus-error"
+
+
+@pytest.mark.parametrize("core", ["python", "c"])
+@pytest.mark.parametrize("stepped", [False, True])
+def test_interrupt_entry_meeting_a_bus_error_halts_the_run(core, stepped):
+    """Timer 0's interrupt with SP in no memory (a bus that refuses unmapped accesses): the PC
+    push at SP + 1 (SPRU031 7.6: SP incremented, then the PC stored) is a bus error, and the run
+    halts with it as an instruction's access would (not an exception out of run() or step()),
+    on both cores alike."""
+    from emulator.onchip import T_CLKSRC, T_GO, T_HLD, TIMER_BASES
+    bus, cpu, sym = _strict_machine(core, """
+            .text
+    start:  nop
+    loop:   br loop
+    isr:    reti
+    """)
+    bus.poke(9, sym["isr"].value)                            # TINT0's vector
     cpu.set_reg("sp", 0x5000)
     cpu.set_reg("ie", 0x100)                                 # ETINT0
     cpu.set_reg("st", cpu.reg("st") | ST_GIE)
     bus.write(TIMER_BASES[0] + 8, 23)                        # period
     bus.write(TIMER_BASES[0], T_GO | T_HLD | T_CLKSRC)
-    if stepped:
-        reasons = [cpu.step() for _ in range(40)]
-        assert "bus-error" in reasons
-    else:
-        assert cpu.run(10_000) == "bus-error"
+    _halts_with_a_bus_error(cpu, stepped, 40)
     assert cpu.last_halt[1] == "unmapped write at 0x005001 (PC 0x000041)"
 
 
@@ -960,32 +970,16 @@ def test_dma_transfer_meeting_a_bus_error_halts_the_run(core, stepped):
     """The DMA reading from no memory (a bus that refuses unmapped accesses) while the CPU
     loops: its first transfer, at cycle 1, is a bus error and the run halts with it, as an
     instruction's access would (not an exception out of run() or step()), on both cores."""
-    from emulator import ccore
-    from emulator.bus import Bus
-    from emulator.core import make_cpu
     from emulator.onchip import DMA_CONTROL, DMA_COUNT, DMA_DEST, DMA_RUN, DMA_SOURCE
-    from emulator.sched import Scheduler
-    if core == "c" and ccore.extension() is None:
-        pytest.skip(f"compiled core: {ccore.unavailable_reason()}")
-    res = assemble(textwrap.dedent("""
+    bus, cpu, _ = _strict_machine(core, """
             .text
     start:  nop
     loop:   br loop
-    """), "t.asm", sections=SECTIONS)
-    bus = Bus(unmapped="error")
-    cpu = make_cpu(bus, Scheduler(16_666_666), core=core)
-    bus.map(0, 0xFFF, None, "ram")
-    load_into(bus, res.image)
-    cpu.reset()
-    cpu.pc = res.image.symbols["start"].value
+    """)
     for reg, v in ((DMA_SOURCE, 0x5000), (DMA_DEST, 0x100), (DMA_COUNT, 1),
                    (DMA_CONTROL, DMA_RUN)):
         bus.write(reg, v)
-    if stepped:
-        reasons = [cpu.step() for _ in range(10)]
-        assert "bus-error" in reasons
-    else:
-        assert cpu.run(10_000) == "bus-error"
+    _halts_with_a_bus_error(cpu, stepped, 10)
     assert cpu.last_halt[1].startswith("unmapped read at 0x005000")
 
 

@@ -469,6 +469,7 @@ class TimingModel:
         #: is free from a cycle after it)
         self._ext_hw = -(1 << 40)
         self._calls = 0
+        self._dma_calls = 0           # DMA accesses since the DMA's own prune (dma_access)
 
     def advance(self, cycles: int) -> None:
         """`cycles` passed with no instruction (IDLE, a halted CPU): the pipeline drains."""
@@ -638,12 +639,23 @@ class TimingModel:
         slots = self._dma[res]
         for k in range(s, s + dur):
             slots[k] = slots.get(k, 0) + 1
+        self._dma_calls += 1
+        if self._dma_calls >= PRUNE_EVERY:
+            self._dma_calls = 0
+            if cycle > self._ee:
+                # the DMA goes on while the CPU idles, its pipeline (_ee) left where it stopped:
+                # what lies more than _PRUNE_KEEP behind the DMA's present goes, as the CPU's
+                # placements prune behind theirs (the CPU syncs to its present, at or after
+                # this cycle, before it places anything again), so that a long idle with the
+                # DMA running keeps the timelines small
+                self._prune(cycle)
         return s + dur
 
-    def _prune(self) -> None:
+    def _prune(self, at: int | None = None) -> None:
         # in place (the CPU's timed loop holds the external bus's dict); most entries go, so the
-        # few kept are copied rather than the many deleted one by one
-        keep = self._ee - _PRUNE_KEEP
+        # few kept are copied rather than the many deleted one by one; behind the pipeline, or
+        # behind `at` when that is later (the DMA's present while the CPU idles)
+        keep = (self._ee if at is None or at < self._ee else at) - _PRUNE_KEEP
         if self.sorted_prune:
             ext = self._busy[RES_EXT]
             dma_ext = self._dma[RES_EXT]

@@ -10,6 +10,8 @@ the transfer's first cycle (one scheduler event) and sets DINT when its write en
 """
 from __future__ import annotations
 
+import pytest
+
 from emulator.asm import assemble
 from emulator.onchip import (DMA_CONTROL, DMA_COUNT, DMA_DECSRC, DMA_DEST, DMA_INCDST,
                              DMA_INCSRC, DMA_SOURCE, DMA_TC, DMA_TCINT, DMA_RUN, DMA_HOLD_XFER,
@@ -265,21 +267,25 @@ p.write(DMA_SOURCE, 0x3000)
 p.write(DMA_DEST, 0x4000)
 p.write(DMA_COUNT, 5)
 p.write(DMA_CONTROL, DMA_INCDST | DMA_RUN)
-reason = cpu.run(20_000)
+reason = cpu.run(int(sys.argv[2]))
+sizes = [len(d) for d in cpu.timing._busy + cpu.timing._dma] if sys.argv[1] == "python" else None
 print(json.dumps([reason, cpu.cycles, cpu.instructions, p.read(DMA_DEST), p.read(DMA_COUNT),
-                  dict(cpu.timing.totals)]))
+                  dict(cpu.timing.totals), sizes]))
 '''
 
 
-def test_dma_goes_on_while_the_cpu_idles_long():
-    """Timing model on, flat memory external with 2 wait states, the CPU in IDLE for 20,000
-    cycles (ten times the compiled core's timeline ring) while the DMA moves words from one
-    external address to the next ones without TC (the counter wraps, it keeps going): each
-    transfer holds the bus 1 + 2 cycles to read and 2 + 2 to write, 7, and the registers move at
-    a transfer's first cycle: transfer k starts by cycle 7k + 1, so at most 20,000 / 7 + 1 =
-    2,858 have started (a few fewer if the IDLE's fetch delays the first).  Both cores
+@pytest.mark.parametrize("cycles,most", [(20_000, 2_858), (200_000, 28_572)])
+def test_dma_goes_on_while_the_cpu_idles_long(cycles, most):
+    """Timing model on, flat memory external with 2 wait states, the CPU in IDLE for 20,000 or
+    200,000 cycles (10 or 100 times the compiled core's timeline ring) while the DMA moves words
+    from one external address to the next ones without TC (the counter wraps, it keeps going):
+    each transfer holds the bus 1 + 2 cycles to read and 2 + 2 to write, 7, and the registers
+    move at a transfer's first cycle: transfer k starts by cycle 7k + 1, so at most
+    cycles / 7 + 1 have started (a few fewer if the IDLE's fetch delays the first).  Both cores
     give the same state and totals, and each finishes (each runs in a process of its own with a
-    time limit: the compiled core once searched the ring for free slots for ever)."""
+    time limit: the compiled core once searched the ring for free slots for ever); the Python
+    model's timelines stay small (the DMA prunes behind itself: PRUNE_EVERY accesses, 4 bus
+    cycles each at most, plus _PRUNE_KEEP, per timeline)."""
     import json
     import subprocess
     import sys
@@ -287,16 +293,18 @@ def test_dma_goes_on_while_the_cpu_idles_long():
     cores = ["python"] + (["c"] if ccore.extension() is not None else [])
     out = []
     for core in cores:
-        done = subprocess.run([sys.executable, "-c", _IDLE_DMA, core], capture_output=True,
-                              text=True, timeout=120)
+        done = subprocess.run([sys.executable, "-c", _IDLE_DMA, core, str(cycles)],
+                              capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr[-2000:]
         out.append(json.loads(done.stdout))
-    reason, cycles, instructions, dest, count, totals = out[0]
-    assert (reason, cycles, instructions) == (None, 20_000, 1)
+    reason, ran, instructions, dest, count, totals, sizes = out[0]
+    assert (reason, ran, instructions) == (None, cycles, 1)
     moved = dest - 0x4000
-    assert 2_850 <= moved <= 2_858
+    assert most - 8 <= moved <= most
     assert count == (5 - moved) & 0xFFFFFFFF
-    assert all(o == out[0] for o in out[1:])
+    from emulator.timing import _PRUNE_KEEP, PRUNE_EVERY
+    assert max(sizes) <= 4 * PRUNE_EVERY + _PRUNE_KEEP, sizes
+    assert all(o[:6] == out[0][:6] for o in out[1:])
 
 
 def test_dma_at_the_start_of_a_timed_run_waits_for_the_first_fetch():

@@ -2,7 +2,8 @@
 the lockstep streams leave out, and must end alike: code in external memory with 0 to 5 wait
 states or in ideal memory, data in external memory with other wait states, a random bus control
 word (SWW, WTCNT), the cache on, the DMA running (with or without TC, incrementing or not,
-synchronised or not), timer 0, INTn pulses, runs in one piece or in chunks of a few cycles, and
+synchronised or not, timer 1's registers among its ends), timer 0, INTn pulses, LOPOWER from the
+start, runs in one piece or in chunks of a few cycles, and
 random instruction streams (every form, LOPOWER and IDLE among them) with their interrupt
 routine.  The Python core is the reference; compared are the halt, registers, PC, cycles,
 instructions, the timing model's totals, violations and the memory the stream touched.
@@ -16,7 +17,7 @@ import random
 
 import pytest
 
-from emulator import ccore
+from emulator import ccore, isa
 from emulator.bus import RAM0_START, RAM1_START, Bus
 from emulator.core import make_cpu
 from emulator.onchip import (BUS_CONTROL, DMA_CONTROL, DMA_COUNT, DMA_DEST, DMA_SOURCE,
@@ -33,6 +34,8 @@ pytestmark = pytest.mark.skipif(ccore.extension() is None,
 STREAMS = int(os.environ.get("WHOLE_RUN_STREAMS", "150"))
 CYCLES = 3000
 ISR = 0x1800
+#: the words of LOPOWER and MAXSPEED (their forms have no operand fields)
+LOPOWER, MAXSPEED = (next(f.bits for f in isa.FORMS if f.name == n) for n in ("lopower", "maxspeed"))
 DATA = 0x2000                       # external data memory, its own wait states, to 0x3FFF
 
 
@@ -44,8 +47,12 @@ def _setup(rng):
              period=rng.randrange(3, 40), chunk=rng.choice((None, None, 7, 50)),
              pins=sorted((rng.randrange(1, CYCLES), rng.randrange(4), rng.randrange(2))
                          for _ in range(rng.choice((0, 0, 3, 10)))))
-    cache, dma = rng.random() < 0.3, rng.random() < 0.25
+    cache, dma = rng.random() < 0.3, rng.random() < 0.35
     s["code"] = [pick_word(rng) for _ in range(STEPS)] + [0x60000000 | CODE]     # ... BR CODE
+    if rng.random() < 0.2:
+        s["code"][0] = LOPOWER                  # the slow clock from the start,
+        if rng.random() < 0.5:
+            s["code"][rng.randrange(5, STEPS)] = MAXSPEED       # and back later
     s["isr"] = [pick_word(rng) for _ in range(6)] + [0x78000000]                # ... RETI
     s["data"] = [(address(rng), rng.getrandbits(32)) for _ in range(8)]
     regs = {}
@@ -60,8 +67,8 @@ def _setup(rng):
                 ie=rng.getrandbits(11) if rng.random() < 0.5 else 0x100,
                 st=st | 0x800 if cache else st)                                # (CE)
     s["regs"] = regs
-    places = (RAM0_START, DATA, RAM1_START)
-    s["dma"] = (rng.choice(places) + rng.randrange(0x100), rng.choice(places) + rng.randrange(0x100),
+    places = (RAM0_START, DATA, RAM1_START, 0x4000, TIMER_BASES[1])    # ... timer 1's registers
+    s["dma"] = (rng.choice(places) + rng.randrange(0x10), rng.choice(places) + rng.randrange(0x10),
                 rng.randrange(1, 20), 0x3 | rng.choice((0, 0x10, 0x40, 0x50, 0xA0)) |
                 rng.choice((0, 0x100, 0x200, 0x300))) if dma else None
     return s
@@ -120,7 +127,8 @@ def _end(core, s):
 
 def test_whole_runs_agree_across_machine_setups():
     rng = random.Random(0xC31)
-    seen = {"dma": 0, "zero-wait code": 0, "cache": 0, "chunks": 0, "pins": 0, "halted": 0}
+    seen = {"dma": 0, "zero-wait code": 0, "cache": 0, "chunks": 0, "pins": 0, "halted": 0,
+            "lopower": 0}
     for n in range(STREAMS):
         s = _setup(rng)
         py, c = _end("python", s), _end("c", s)
@@ -131,5 +139,6 @@ def test_whole_runs_agree_across_machine_setups():
         seen["chunks"] += s["chunk"] is not None
         seen["pins"] += bool(s["pins"])
         seen["halted"] += py[0] is not None
+        seen["lopower"] += s["code"][0] == LOPOWER
     # every kind of set-up came up (the draws above make each likely in 150 streams)
     assert all(v > STREAMS // 20 for v in seen.values()), seen

@@ -654,8 +654,8 @@ class TimingModel:
     def _prune(self, at: int | None = None) -> None:
         # in place (the CPU's timed loop holds the external bus's dict); most entries go, so the
         # few kept are copied rather than the many deleted one by one; behind the pipeline, or
-        # behind `at` when that is later (the DMA's present while the CPU idles)
-        keep = (self._ee if at is None or at < self._ee else at) - _PRUNE_KEEP
+        # behind `at`, a later cycle (the DMA's present while the CPU idles: dma_access)
+        keep = (self._ee if at is None else at) - _PRUNE_KEEP
         if self.sorted_prune:
             ext = self._busy[RES_EXT]
             dma_ext = self._dma[RES_EXT]

@@ -901,7 +901,7 @@ static inline __attribute__((always_inline)) int64_t steady_time(
         }
     } else if (nd <= 1 && w <= 7 && !t->cache.enabled) {
         /* timing_steady with t->steady set, fs = ee - 2 = cyc - 2 */
-        if (__builtin_expect(cyc >= t->lo + TL_SIZE / 2 + TL_CHUNK, 0)) timing_window_move(t);
+        timing_window_at(t, cyc);                 /* (cyc is t->ee here) */
         int64_t fs = cyc - 2;
         int uses = op->uses;
         size_t fi = (size_t)fs & (TL_SIZE - 1);

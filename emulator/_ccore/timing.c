@@ -19,10 +19,16 @@ static inline void tl_add(Timeline *t, int64_t c) { t->cnt[(size_t)c & (TL_SIZE 
 
 static void tl_clear(Timeline *t) { memset(t->cnt, 0, sizeof t->cnt); }
 
-static void timing_window_move(Timing *t);
+static void timing_window_move_to(Timing *t, int64_t c);
+
+/* the window moved on once cycle c is a chunk past its middle: c is the pipeline's last execute
+ * end (timing_window), or the DMA's present while the CPU idles (timing_dma_access) */
+static inline __attribute__((always_inline)) void timing_window_at(Timing *t, int64_t c) {
+    if (__builtin_expect(c >= t->lo + TL_SIZE / 2 + TL_CHUNK, 0)) timing_window_move_to(t, c);
+}
 
 static inline __attribute__((always_inline)) void timing_window(Timing *t) {
-    if (t->ee >= t->lo + TL_SIZE / 2 + TL_CHUNK) timing_window_move(t);
+    timing_window_at(t, t->ee);
 }
 
 /* the n counts from ring index i of every busy timeline that can hold a slot (the cache's only
@@ -36,8 +42,7 @@ static inline __attribute__((always_inline)) void busy_clear(Timing *t, size_t i
 }
 _Static_assert(NRES == 5, "busy_clear clears the five busy timelines");
 
-/* the window moved up to be centred on cycle c (the pipeline's ee, or the DMA's present while
- * the CPU idles: timing_dma_access) */
+/* the window moved up to be centred on cycle c (timing_window_at) */
 static void timing_window_move_to(Timing *t, int64_t c) {
     int64_t want = (c - TL_SIZE / 2) & ~(int64_t)(TL_CHUNK - 1);
     if (want <= t->lo) return;
@@ -53,8 +58,6 @@ static void timing_window_move_to(Timing *t, int64_t c) {
     }
     t->lo = want;
 }
-
-static void timing_window_move(Timing *t) { timing_window_move_to(t, t->ee); }
 
 static int combine_wait(int sww, int wtcnt, int rdy, int active_low) {
     if (sww == 0) return rdy;
@@ -103,7 +106,7 @@ static void timing_init(Timing *t, const TimingSettings *s) {
 }
 
 /* The pipeline jumps to cycle c (idle cycles, a wake-up) past the whole window: instead of
- * clearing every ring (timing_window_move), clear only the cycles that can hold a slot.  Without
+ * clearing every ring (timing_window_move_to), clear only the cycles that can hold a slot.  Without
  * the DMA every slot taken lies at or before the last execute end ee (an internal access ends by
  * its instruction's ee) or, on the external bus, at or before ext_hw; nothing lies below lo.  The
  * rings end as a full clear leaves them. */
@@ -872,12 +875,11 @@ static int64_t timing_dma_access(Timing *t, uint32_t address, int is_read, int64
         if (res < 0) return cycle + 1;
         dur = 1;
     }
-    timing_window(t);
     /* the DMA goes on while the CPU idles, its pipeline (which the window follows) left where it
      * stopped: the window follows the DMA's own accesses then, so that they never wrap the rings
      * onto earlier cycles (the CPU syncs to its present, at or after this cycle, before it places
      * anything again: what lies below the window then is behind every later placement) */
-    if (cycle >= t->lo + TL_SIZE / 2 + TL_CHUNK) timing_window_move_to(t, cycle);
+    timing_window_at(t, cycle > t->ee ? cycle : t->ee);
     if (cycle - t->ee < t->min_lookback) t->min_lookback = cycle - t->ee;
     int64_t s = alloc_slots(t, res, cycle, dur);
     t->dma_delay = 0;

@@ -140,5 +140,7 @@ def test_whole_runs_agree_across_machine_setups():
         seen["pins"] += bool(s["pins"])
         seen["halted"] += py[0] is not None
         seen["lopower"] += s["code"][0] == LOPOWER
-    # every kind of set-up came up (the draws above make each likely in 150 streams)
-    assert all(v > STREAMS // 20 for v in seen.values()), seen
+    # every kind of set-up came up (the draws above make each likely in 150 streams; a smaller
+    # WHOLE_RUN_STREAMS is a quick look that does not check it)
+    if STREAMS >= 150:
+        assert all(v > STREAMS // 20 for v in seen.values()), seen
